@@ -1,0 +1,35 @@
+"""Registration of the built-in node kinds and criteria, through the public registry calls."""
+
+from __future__ import annotations
+
+from . import criteria
+from .control import composites as comp
+from .control import decorators as deco
+from .control import logic
+from .registry import Registry
+from .skills import approach, close_gripper, detect_object, lift, open_gripper, plan_grasp, retreat
+
+
+def register_builtins(reg: Registry) -> None:
+    reg.current_source = "builtin"
+    # control flow
+    reg.register("sequence", comp.SequenceSpec, comp.make_sequence)
+    reg.register("selector", comp.SelectorSpec, comp.make_selector)
+    reg.register("parallel", comp.ParallelSpec, comp.make_parallel)
+    reg.register("retry", deco.RetrySpec, deco.make_retry)
+    reg.register("timeout", deco.TimeoutSpec, deco.make_timeout)
+    reg.register("inverter", deco.InverterSpec, deco.make_inverter)
+    reg.register("success", logic.SuccessSpec, logic.Success)
+    reg.register("failure", logic.FailureSpec, logic.Failure)
+    reg.register("running", logic.RunningSpec, logic.Running)
+    # skills
+    reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
+    reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)
+    reg.register("approach", approach.ApproachSpec, approach.Approach, motion=True)
+    reg.register("close_gripper", close_gripper.CloseGripperSpec, close_gripper.CloseGripper, motion=True)
+    reg.register("open_gripper", open_gripper.OpenGripperSpec, open_gripper.OpenGripper, motion=True)
+    reg.register("lift", lift.LiftSpec, lift.Lift, motion=True)
+    reg.register("retreat", retreat.RetreatSpec, retreat.Retreat, motion=True)
+    # success criteria
+    reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
+    reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)

@@ -1,0 +1,1 @@
+"""Command line: ``bt run|validate|show|skills|schema`` and ``bt-run``."""

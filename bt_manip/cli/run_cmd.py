@@ -1,0 +1,88 @@
+"""``bt run TASK`` / ``bt-run TASK``: run one episode headless (or with ``--gui``)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from pathlib import Path
+
+from ..errors import TaskError
+from ..runner import run_task, write_report
+from ..spec.loader import load_task
+from ..views import status_tree
+
+
+def add_parser(sub, name):
+    p = sub.add_parser(name, help="run one episode of a task")
+    p.add_argument("task", metavar="TASK", help="task YAML file")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (scene randomisation); default 0")
+    p.add_argument("--scene", metavar="SCENE", help="run on this scene file instead of the task's")
+    p.add_argument("--report", metavar="PATH", help="write the JSON report here")
+    log = p.add_mutually_exclusive_group()
+    log.add_argument("--rerun", metavar="PATH", help="write the rerun recording here (default: runs/<task>/...)")
+    log.add_argument("--no-log", action="store_true", help="write no recording")
+    p.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
+    p.add_argument("--quiet", action="store_true", help="print only the result line")
+    return p
+
+
+def default_log_path(task: str, seed: int) -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    return Path("runs") / task / f"{stamp}-seed{seed}.rrd"
+
+
+def main(args) -> int:
+    if args.seed < 0:
+        raise TaskError.at(None, "--seed", f"must be >= 0 (got {args.seed})")
+    spec = load_task(args.task)
+    observers = []
+    log_path = None
+    if not args.no_log:
+        from ..log.recorder import RerunRecorder
+
+        log_path = Path(args.rerun) if args.rerun else default_log_path(spec.task, args.seed)
+        observers.append(RerunRecorder(log_path))
+    final = FinalTree()
+    observers.append(final)
+    report = run_task(spec, seed=args.seed, scene=args.scene, gui=args.gui, observers=observers)
+    if args.report:
+        write_report(report, args.report)
+    if not args.quiet:
+        print(final.text)
+        print()
+    _print_result(report, args)
+    return int(report["exit_code"])
+
+
+class FinalTree:
+    """Observer that keeps the final tree with statuses and reasons, for printing."""
+
+    text = ""
+
+    def on_start(self, run) -> None:
+        pass
+
+    def on_tick(self, run) -> None:
+        pass
+
+    def on_end(self, run, report: dict) -> None:
+        self.text = status_tree(run.tree.root)
+
+
+def _print_result(report: dict, args) -> None:
+    for c in report["criteria"]:
+        print(f"criterion {c['name']}: {'ok' if c['ok'] else 'FAILED'} {c['value']}")
+    f = report["failure"]
+    verdict = "SUCCESS" if report["success"] else "FAILED"
+    line = (f"{verdict}: {report['task']} seed {report['seed']}: tree {report['status']}, "
+            f"{report['ticks']} ticks, {report['sim_time_s']:.2f} s sim, {report['wall_time_s']:.2f} s wall, "
+            f"exit {report['exit_code']}")
+    print(line)
+    if f:
+        print(f"failure: {f.get('node')}: {f.get('reason')}: {f.get('message')}")
+    s = report["safety"]
+    print(f"safety: estop {s['estop']}, max TCP speed {s['max_tcp_speed_mps']:.3f} m/s, "
+          f"peak wrist force {s['peak_force_n']:.1f} N")
+    if args.report:
+        print(f"report: {args.report}")
+    if report.get("log"):
+        print(f"recording: {report['log']}  (open with: rerun {report['log']})")

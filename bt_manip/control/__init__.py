@@ -1,0 +1,1 @@
+"""Control-flow nodes: composites, decorators and pure-logic leaves (py_trees semantics)."""

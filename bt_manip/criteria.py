@@ -1,0 +1,53 @@
+"""Success criteria: judged on the plant's ground truth after the run, whatever the tree returned.
+
+Each criterion is ``evaluate(spec, plant) -> (ok, measured)`` where ``measured`` is a dict of the
+numbers it looked at; the report lists them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import Field
+
+from .spec.base import Spec
+
+
+class ObjectLiftedSpec(Spec):
+    """The object is at least ``min_height_m`` above where it started, and (optionally) in the gripper."""
+
+    object: str = Field(..., description="Object name in the scene.")
+    min_height_m: float = Field(..., gt=0, le=1.0, description="Required rise above the start (m).")
+    in_gripper: bool = Field(True, description="Also require both fingers to touch the object.")
+
+
+def object_lifted(spec: ObjectLiftedSpec, plant) -> tuple[bool, dict]:
+    """The object's centre rose at least ``min_height_m`` and is held between both fingers."""
+    o = plant.objects[spec.object]
+    pos, _ = plant.true_pose(spec.object)
+    rise = float(pos[2] - o.initial_pos[2])
+    held = plant.grasped_body() == o.body
+    ok = rise >= spec.min_height_m and (held or not spec.in_gripper)
+    return ok, {"rise_m": round(rise, 4), "held": held, "position_m": np.round(pos, 4).tolist()}
+
+
+class ObjectAtSpec(Spec):
+    """The object's centre is within ``tolerance_m`` (horizontally) of ``position_m`` and at rest on a surface."""
+
+    object: str
+    position_m: tuple[float, float] = Field(..., description="Target (x, y) in world metres.")
+    tolerance_m: float = Field(0.01, gt=0, le=0.5)
+    upright_tolerance_rad: float = Field(0.2, gt=0, le=3.2, description="Largest tilt from upright (rad).")
+
+
+def object_at(spec: ObjectAtSpec, plant) -> tuple[bool, dict]:
+    """Horizontal distance to the target within tolerance, object upright and not held."""
+    from .plant.geometry import quat_to_matrix
+
+    o = plant.objects[spec.object]
+    pos, orn = plant.true_pose(spec.object)
+    err = float(np.hypot(pos[0] - spec.position_m[0], pos[1] - spec.position_m[1]))
+    tilt = float(np.arccos(np.clip(quat_to_matrix(orn)[2, 2], -1, 1)))
+    held = plant.grasped_body() == o.body
+    ok = err <= spec.tolerance_m and tilt <= spec.upright_tolerance_rad and not held
+    return ok, {"error_m": round(err, 5), "tilt_rad": round(tilt, 4), "held": held,
+                "position_m": np.round(pos, 4).tolist()}

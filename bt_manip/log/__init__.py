@@ -1,0 +1,1 @@
+"""Run logs: rerun recordings and per-tick traces."""

@@ -1,0 +1,229 @@
+"""The plant: a pybullet world built from a scene file, stepped on sim time.
+
+``Plant.step()`` runs, at every physics step: the arm controller, ``stepSimulation``, the sensors,
+then every registered step hook (the safety monitor first). Skills act only through the plant's
+arm and gripper commands; ground-truth object poses (:meth:`Plant.true_pose`) exist for success
+criteria and logs, not for skills.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+from .geometry import quat_from_yaw
+from .panda import FINGER_JOINTS, Panda
+from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
+
+
+@dataclass
+class PlantObject:
+    name: str
+    body: int
+    spec: object
+    mass_kg: float
+    friction: float
+    initial_pos: np.ndarray
+    initial_orn: np.ndarray
+
+
+class WristSensor:
+    """Filtered, tared wrist force/torque in the world frame.
+
+    pybullet's joint reaction forces spike for single steps at contact; a running median over
+    ``window`` steps removes those spikes before any limit is checked.
+    """
+
+    def __init__(self, arm: Panda, window: int = 5):
+        self.arm = arm
+        self.buf: deque[np.ndarray] = deque(maxlen=window)
+        self.tare = np.zeros(6)
+        self.raw = np.zeros(6)
+        self.filtered = np.zeros(6)
+
+    def update(self) -> None:
+        self.raw = self.arm.wrench_raw()
+        self.buf.append(self.raw)
+        self.filtered = np.median(np.array(self.buf), axis=0)
+
+    def set_tare(self) -> None:
+        """Take the current filtered reading as zero (hand weight, and a held object's weight)."""
+        self.tare = self.filtered.copy()
+
+    @property
+    def force(self) -> np.ndarray:
+        """External force on the hand (N, world frame), tare removed."""
+        return self.filtered[:3] - self.tare[:3]
+
+    @property
+    def force_n(self) -> float:
+        return float(np.linalg.norm(self.force))
+
+
+class Plant:
+    """A pybullet world for one episode. Deterministic for a given scene and seed."""
+
+    def __init__(self, scene: LoadedScene, seed: int = 0, gui: bool = False):
+        self.scene = scene
+        self.spec = scene.spec
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.gui = gui
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        c = self.client
+        ph = self.spec.physics
+        self.dt = ph.time_step_s
+        p.resetSimulation(physicsClientId=c)
+        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+        p.setGravity(0, 0, -ph.gravity_mps2, physicsClientId=c)
+        p.setTimeStep(self.dt, physicsClientId=c)
+        p.setPhysicsEngineParameter(
+            numSolverIterations=ph.solver_iterations, deterministicOverlappingPairs=1, physicsClientId=c
+        )
+        self.plane = p.loadURDF("plane.urdf", physicsClientId=c)
+        t = self.spec.table
+        self.table = p.loadURDF(scene.resolve(t.urdf), t.position_m, useFixedBase=True, physicsClientId=c)
+        self.table_top_z = t.top_height_m
+        r = self.spec.robot
+        self.arm = Panda(c, r.base_position_m, tuple(quat_from_yaw(r.base_yaw_rad)), r.finger_friction)
+        self.robot = self.arm.body
+        self.objects: dict[str, PlantObject] = {}
+        self._place_objects()
+        self.sim_time = 0.0
+        self.steps = 0
+        self.wrist = WristSensor(self.arm)
+        #: Called after every physics step with the plant; the safety monitor is the first.
+        self.step_hooks: list[Callable[["Plant"], None]] = []
+        #: The safety monitor, once one is attached (see bt_manip.safety.monitor).
+        self.safety = None
+        self.settle(0.3)
+        self.wrist.set_tare()
+        for o in self.objects.values():
+            pos, orn = self.true_pose(o.name)
+            o.initial_pos, o.initial_orn = pos, orn
+
+    # -- building --------------------------------------------------------------------------
+    def _sample(self, v) -> float:
+        if isinstance(v, tuple):
+            return float(self.rng.uniform(v[0], v[1]))
+        return float(v)
+
+    def _place_objects(self) -> None:
+        placed: list[tuple[float, float, float]] = []
+        sep = self.spec.min_separation_m
+        c = self.client
+        for o in self.spec.objects:
+            rad = o.footprint_radius_m()
+            for _attempt in range(200):
+                if o.position_m is not None:
+                    x, y = o.position_m
+                else:
+                    x = float(self.rng.uniform(*o.region.x_m))
+                    y = float(self.rng.uniform(*o.region.y_m))
+                if all(math.hypot(x - px, y - py) >= rad + pr + sep for px, py, pr in placed):
+                    break
+                if o.position_m is not None:
+                    break
+            else:
+                raise RuntimeError(f"could not place object '{o.name}' without overlap in its region")
+            placed.append((x, y, rad))
+            yaw = self._sample(o.yaw_rad)
+            friction = self._sample(o.friction)
+            orn = quat_from_yaw(yaw)
+            z0 = self.table_top_z
+            if isinstance(o, CylinderObject):
+                mass = self._sample(o.mass_kg)
+                col = p.createCollisionShape(p.GEOM_CYLINDER, radius=o.radius_m, height=o.height_m, physicsClientId=c)
+                vis = p.createVisualShape(p.GEOM_CYLINDER, radius=o.radius_m, length=o.height_m,
+                                          rgbaColor=o.color_rgba, physicsClientId=c)
+                body = p.createMultiBody(mass, col, vis, [x, y, z0 + o.height_m / 2], orn, physicsClientId=c)
+            elif isinstance(o, BoxObject):
+                mass = self._sample(o.mass_kg)
+                half = [s / 2 for s in o.size_m]
+                col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
+                vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=o.color_rgba, physicsClientId=c)
+                body = p.createMultiBody(mass, col, vis, [x, y, z0 + half[2]], orn, physicsClientId=c)
+            elif isinstance(o, UrdfObject):
+                body = p.loadURDF(self.scene.resolve(o.urdf), [x, y, z0 + o.z_offset_m], orn,
+                                  useFixedBase=o.fixed, globalScaling=o.scale, physicsClientId=c)
+                if o.mass_kg is not None:
+                    p.changeDynamics(body, -1, mass=self._sample(o.mass_kg), physicsClientId=c)
+                mass = p.getDynamicsInfo(body, -1, physicsClientId=c)[0]
+            else:  # pragma: no cover - the scene model admits no other shape
+                raise TypeError(type(o))
+            p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
+            self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4))
+
+    # -- stepping --------------------------------------------------------------------------
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.arm.control(self.dt)
+            p.stepSimulation(physicsClientId=self.client)
+            self.sim_time += self.dt
+            self.steps += 1
+            self.wrist.update()
+            for hook in self.step_hooks:
+                hook(self)
+
+    def settle(self, seconds: float) -> None:
+        """Step without hooks (scene start-up), so objects come to rest."""
+        for _ in range(int(round(seconds / self.dt))):
+            self.arm.control(self.dt)
+            p.stepSimulation(physicsClientId=self.client)
+            self.wrist.update()
+
+    # -- ground truth (criteria and logs only) -----------------------------------------------
+    def true_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        pos, orn = p.getBasePositionAndOrientation(self.objects[name].body, physicsClientId=self.client)
+        return np.array(pos), np.array(orn)
+
+    def body_name(self, body: int) -> str:
+        for o in self.objects.values():
+            if o.body == body:
+                return o.name
+        if body == self.robot:
+            return "robot"
+        if body == self.table:
+            return "table"
+        if body == self.plane:
+            return "floor"
+        return f"body{body}"
+
+    # -- contact sensing (what a real gripper feels through its fingers) ----------------------
+    def finger_contacts(self) -> tuple[set[int], set[int]]:
+        """Bodies touching the left and the right finger."""
+        out = []
+        for link in FINGER_JOINTS:
+            pts = p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=self.client)
+            out.append({pt[2] for pt in pts if pt[2] != self.robot})
+        return out[0], out[1]
+
+    def grasped_body(self) -> int | None:
+        """A body squeezed between both fingers, if any."""
+        left, right = self.finger_contacts()
+        both = sorted(left & right)
+        return both[0] if both else None
+
+    def grip_force_n(self) -> float:
+        """Squeezing force: the finger motors' force when both fingers touch the same body."""
+        if self.grasped_body() is None:
+            return 0.0
+        f = self.arm.finger_forces()
+        return float(max(0.0, min(f)))
+
+    def close(self) -> None:
+        self.arm.close()
+        if p.isConnected(self.client):
+            p.disconnect(self.client)
+
+    def __enter__(self) -> "Plant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

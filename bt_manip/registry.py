@@ -1,0 +1,136 @@
+"""The one table of node kinds: kind -> (spec model, behaviour, motion or not).
+
+Built-in kinds are registered by :func:`bt_manip.builtin.register_builtins` through the same
+:meth:`Registry.register` that plugins call from their ``register(registry)`` function. Nothing is
+registered as an import side effect.
+
+Behaviour constructors by category (the category comes from the spec model):
+
+* leaf:      ``behaviour(spec, ctx)``
+* decorator: ``behaviour(spec, ctx, child)``
+* composite: ``behaviour(spec, ctx, children)``
+
+where ``ctx`` is a :class:`bt_manip.builder.NodeContext`.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from pydantic import BaseModel
+
+from .spec.base import NodeSpec
+
+
+class RegistryError(ValueError):
+    """A registration that cannot be accepted (name taken, wrong types)."""
+
+
+@dataclass(frozen=True)
+class NodeType:
+    kind: str
+    spec: type[NodeSpec]
+    behaviour: Callable[..., Any]
+    motion: bool
+    source: str
+    doc: str
+
+    @property
+    def category(self) -> str:
+        return self.spec.category
+
+
+@dataclass(frozen=True)
+class CriterionType:
+    kind: str
+    spec: type[BaseModel]
+    evaluate: Callable[..., Any]
+    source: str
+    doc: str
+
+
+def _doc(obj: Any) -> str:
+    return inspect.cleandoc(obj.__doc__ or "").strip()
+
+
+class Registry:
+    """Node kinds and success-criterion kinds known to one loader/builder."""
+
+    def __init__(self) -> None:
+        self._nodes: dict[str, NodeType] = {}
+        self._criteria: dict[str, CriterionType] = {}
+        #: Where registrations come from right now ('builtin' or a plugin file); set by loaders.
+        self.current_source = "builtin"
+
+    # -- nodes -----------------------------------------------------------------------------
+    def register(
+        self,
+        kind: str,
+        spec: type[NodeSpec],
+        behaviour: Callable[..., Any],
+        *,
+        motion: bool = False,
+    ) -> None:
+        """Register a node kind. ``motion=True`` makes the builder wrap it in a Safety decorator.
+
+        ``kind`` is the YAML key (``close_gripper``); ``spec`` a :class:`NodeSpec` subclass with
+        ``extra="forbid"``; ``behaviour`` the class (or factory) the builder calls.
+        """
+        if not isinstance(kind, str) or not kind.isidentifier() or kind != kind.lower():
+            raise RegistryError(f"node kind {kind!r} must be a lower_snake_case identifier")
+        if kind in self._nodes:
+            prev = self._nodes[kind].source
+            raise RegistryError(f"node kind '{kind}' is already registered (by {prev})")
+        if kind in self._criteria:
+            raise RegistryError(f"'{kind}' is already a success criterion")
+        if not (isinstance(spec, type) and issubclass(spec, NodeSpec)):
+            raise RegistryError(f"spec for '{kind}' must be a subclass of bt_manip.NodeSpec")
+        if spec.model_config.get("extra") != "forbid":
+            raise RegistryError(f"spec for '{kind}' must forbid unknown keys (extra='forbid')")
+        if not callable(behaviour):
+            raise RegistryError(f"behaviour for '{kind}' must be callable")
+        if motion and spec.category != "leaf":
+            raise RegistryError(f"'{kind}': only leaves can be motion nodes")
+        self._nodes[kind] = NodeType(
+            kind, spec, behaviour, bool(motion), self.current_source, _doc(behaviour) or _doc(spec)
+        )
+
+    def get(self, kind: str) -> NodeType | None:
+        return self._nodes.get(kind)
+
+    def kinds(self) -> list[str]:
+        return sorted(self._nodes)
+
+    def nodes(self) -> list[NodeType]:
+        return [self._nodes[k] for k in self.kinds()]
+
+    def __contains__(self, kind: str) -> bool:
+        return kind in self._nodes
+
+    # -- success criteria ------------------------------------------------------------------
+    def register_criterion(
+        self, kind: str, spec: type[BaseModel], evaluate: Callable[..., Any]
+    ) -> None:
+        """Register a success criterion: ``evaluate(spec, plant) -> (ok, measured)``."""
+        if kind in self._criteria or kind in self._nodes:
+            raise RegistryError(f"'{kind}' is already registered")
+        if spec.model_config.get("extra") != "forbid":
+            raise RegistryError(f"criterion spec for '{kind}' must forbid unknown keys")
+        self._criteria[kind] = CriterionType(kind, spec, evaluate, self.current_source, _doc(evaluate))
+
+    def criterion(self, kind: str) -> CriterionType | None:
+        return self._criteria.get(kind)
+
+    def criteria(self) -> list[CriterionType]:
+        return [self._criteria[k] for k in sorted(self._criteria)]
+
+
+def default_registry() -> Registry:
+    """A registry holding every built-in node kind and criterion."""
+    from .builtin import register_builtins
+
+    reg = Registry()
+    register_builtins(reg)
+    return reg

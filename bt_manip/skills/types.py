@@ -1,0 +1,59 @@
+"""Values that skills pass to each other through the blackboard."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ObjectEstimate:
+    """What perception knows about one object: pose, shape and size, with an uncertainty."""
+
+    name: str
+    shape: str  # 'cylinder' | 'box' | 'mug' | ...
+    position_m: tuple[float, float, float]  # centre of the object's bounding volume (world)
+    yaw_rad: float
+    size_m: dict[str, float]  # cylinder: radius_m, height_m; box: x_m, y_m, z_m
+    uncertainty_m: float
+    source: str  # 'camera' or 'ground_truth'
+    support_z_m: float  # height of the surface it stands on
+
+    @property
+    def height_m(self) -> float:
+        return float(self.size_m.get("height_m", self.size_m.get("z_m", 0.0)))
+
+    @property
+    def top_z_m(self) -> float:
+        return self.position_m[2] + self.height_m / 2
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """One grasp: TCP pose at the grasp, opening width, approach direction and a quality score."""
+
+    position_m: tuple[float, float, float]
+    orientation_xyzw: tuple[float, float, float, float]
+    width_m: float  # object width between the fingers
+    approach_dir: tuple[float, float, float]  # unit vector the TCP travels along to reach the grasp
+    quality: float
+    kind: str  # 'top', 'side', 'handle'
+    object: str
+    reachable: bool | None = None
+    meta: dict = field(default_factory=dict)
+
+    def pos(self) -> np.ndarray:
+        return np.array(self.position_m)
+
+    def orn(self) -> np.ndarray:
+        return np.array(self.orientation_xyzw)
+
+    def pregrasp(self, standoff_m: float) -> np.ndarray:
+        return self.pos() - standoff_m * np.array(self.approach_dir)
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,129 @@
+"""Base classes of the task language: strict, frozen models with units in their field names.
+
+This module knows nothing about py_trees or pybullet. Node kinds are tied to their behaviours only
+through the registry (:mod:`bt_manip.registry`).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import Annotated, Any, ClassVar, Iterator, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
+
+from ..errors import SourcePos
+
+#: A blackboard reference as written in a task: ``"{grasp}"``.
+BB_REF_PATTERN = r"^\{[A-Za-z_][A-Za-z0-9_]*\}$"
+_BB_REF = re.compile(BB_REF_PATTERN)
+
+
+class Spec(BaseModel):
+    """Every model of the task language: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass(frozen=True)
+class BB:
+    """Field marker: the field names a blackboard key that the node reads or writes."""
+
+    access: Literal["read", "write"]
+
+
+#: A field holding ``"{key}"`` that the node reads.
+BBRead = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("read")]
+#: A field holding ``"{key}"`` that the node writes.
+BBWrite = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("write")]
+
+
+def bb_key(ref: str) -> str:
+    """``"{grasp}"`` -> ``"grasp"``."""
+    if not _BB_REF.match(ref):
+        raise ValueError(f"not a blackboard reference: {ref!r}")
+    return ref[1:-1]
+
+
+def is_bb_ref(value: Any) -> bool:
+    return isinstance(value, str) and bool(_BB_REF.match(value))
+
+
+class NodeSpec(Spec):
+    """Base of every tree node. ``name`` is shown in tree views and logs."""
+
+    #: Node category, set by subclasses: 'composite' (children), 'decorator' (child), 'leaf'.
+    category: ClassVar[str] = "leaf"
+
+    name: str | None = Field(None, description="Display name in tree views and logs.")
+
+    _src: SourcePos | None = PrivateAttr(None)
+    _path: str = PrivateAttr("")
+    _kind: str = PrivateAttr("")
+
+    # -- position and identity, set by the loader ------------------------------------------
+    @property
+    def src(self) -> SourcePos | None:
+        return self._src
+
+    @property
+    def path(self) -> str:
+        return self._path
+
+    @property
+    def kind(self) -> str:
+        return self._kind
+
+    def placed(self, kind: str, src: SourcePos | None, path: str) -> "NodeSpec":
+        self._kind, self._src, self._path = kind, src, path
+        return self
+
+    # -- blackboard ------------------------------------------------------------------------
+    @classmethod
+    def bb_fields(cls) -> dict[str, str]:
+        """Field name -> 'read' | 'write' for the blackboard fields of this node kind."""
+        out = {}
+        for fname, info in cls.model_fields.items():
+            for meta in info.metadata:
+                if isinstance(meta, BB):
+                    out[fname] = meta.access
+        return out
+
+    def bb_reads(self) -> dict[str, str]:
+        """Field name -> blackboard key read by this node (unset optional fields skipped)."""
+        return {f: bb_key(getattr(self, f)) for f, a in self.bb_fields().items()
+                if a == "read" and getattr(self, f) is not None}
+
+    def bb_writes(self) -> dict[str, str]:
+        return {f: bb_key(getattr(self, f)) for f, a in self.bb_fields().items()
+                if a == "write" and getattr(self, f) is not None}
+
+    def cross_check(self, task: Any) -> list[tuple[str, str]]:
+        """Checks against the whole task (scene objects, safety limits) before the first tick.
+
+        ``task`` is a :class:`bt_manip.spec.loader.TaskCheck`. Return (field, message) pairs.
+        """
+        return []
+
+    def children_specs(self) -> tuple["NodeSpec", ...]:
+        if "children" in type(self).model_fields:
+            return tuple(self.children)  # type: ignore[attr-defined]
+        if "child" in type(self).model_fields:
+            return (self.child,)  # type: ignore[attr-defined]
+        return ()
+
+    def walk(self) -> Iterator["NodeSpec"]:
+        """Depth-first, in tick order."""
+        yield self
+        for c in self.children_specs():
+            yield from c.walk()
+
+
+class CompositeSpec(NodeSpec):
+    category: ClassVar[str] = "composite"
+    children: tuple[NodeSpec, ...] = Field(..., min_length=1, description="Child nodes, in order.")
+
+
+class DecoratorSpec(NodeSpec):
+    category: ClassVar[str] = "decorator"
+    child: NodeSpec = Field(..., description="The decorated node.")

@@ -1,0 +1,157 @@
+"""Safe YAML loading that keeps the line and column of every key and value.
+
+PyYAML's ``compose`` gives a node graph with marks; we turn it into plain Python data ourselves so
+that:
+
+* duplicate keys are an error (PyYAML silently keeps the last one);
+* only plain data is built: any tag other than str/int/float/bool/null/map/seq is refused, so
+  ``!!python/object`` and friends never construct anything;
+* aliases are expanded under a node budget, so an alias bomb is refused quickly;
+* every value and key keeps its position, addressed by its path in the document.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.constructor import SafeConstructor
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from .errors import SourcePos, TaskError, format_path
+
+#: Upper bound on the number of nodes built from one file, aliases expanded. A task tree of a few
+#: hundred nodes is far below it; a "billion laughs" document is far above.
+MAX_NODES = 50_000
+
+_ALLOWED_TAGS = {
+    "tag:yaml.org,2002:str",
+    "tag:yaml.org,2002:int",
+    "tag:yaml.org,2002:float",
+    "tag:yaml.org,2002:bool",
+    "tag:yaml.org,2002:null",
+    "tag:yaml.org,2002:map",
+    "tag:yaml.org,2002:seq",
+}
+
+Path_ = tuple[str | int, ...]
+
+
+@dataclass
+class Doc:
+    """Plain data from one YAML file, with the position of every value and key."""
+
+    file: str
+    data: Any
+    marks: dict[Path_, SourcePos] = field(default_factory=dict)
+    key_marks: dict[Path_, SourcePos] = field(default_factory=dict)
+
+    def pos(self, path: Path_) -> SourcePos:
+        """Position of the value at ``path``, or of its deepest existing ancestor."""
+        path = tuple(path)
+        while path and path not in self.marks:
+            path = path[:-1]
+        return self.marks.get(path, SourcePos(self.file, 1, 1))
+
+    def key_pos(self, path: Path_) -> SourcePos:
+        """Position of the key that ends ``path`` (falls back to the value's position)."""
+        path = tuple(path)
+        if path in self.key_marks:
+            return self.key_marks[path]
+        return self.pos(path)
+
+    def error(self, path: Path_, message: str, *, at_key: bool = False) -> TaskError:
+        pos = self.key_pos(path) if at_key else self.pos(path)
+        return TaskError.at(pos, format_path(path), message)
+
+
+def _pos(file: str, node: Node) -> SourcePos:
+    return SourcePos(file, node.start_mark.line + 1, node.start_mark.column + 1)
+
+
+class _Builder:
+    def __init__(self, file: str):
+        self.file = file
+        self.doc = Doc(file, None)
+        self.count = 0
+        self.constructor = SafeConstructor()
+
+    def build(self, node: Node, path: Path_) -> Any:
+        self.count += 1
+        if self.count > MAX_NODES:
+            raise TaskError.at(
+                _pos(self.file, node),
+                format_path(path),
+                f"document expands to more than {MAX_NODES} nodes (alias bomb?); refused",
+            )
+        self.doc.marks[path] = _pos(self.file, node)
+        if node.tag not in _ALLOWED_TAGS:
+            raise TaskError.at(
+                _pos(self.file, node),
+                format_path(path),
+                f"YAML tag '{node.tag}' is not allowed: task files hold plain data only "
+                "(quote the value if you meant a string)",
+            )
+        if isinstance(node, MappingNode):
+            out: dict[str, Any] = {}
+            for key_node, value_node in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    raise TaskError.at(
+                        _pos(self.file, key_node),
+                        format_path(path),
+                        "YAML merge keys ('<<') are not supported; use a subtree instead",
+                    )
+                if not isinstance(key_node, ScalarNode):
+                    raise TaskError.at(
+                        _pos(self.file, key_node), format_path(path), "mapping keys must be plain scalars"
+                    )
+                key = key_node.value
+                if key in out:
+                    first = self.doc.key_marks[path + (key,)]
+                    raise TaskError.at(
+                        _pos(self.file, key_node),
+                        format_path(path + (key,)),
+                        f"duplicate key '{key}' (first defined at line {first.line})",
+                    )
+                self.doc.key_marks[path + (key,)] = _pos(self.file, key_node)
+                out[key] = self.build(value_node, path + (key,))
+            return out
+        if isinstance(node, SequenceNode):
+            return [self.build(item, path + (i,)) for i, item in enumerate(node.value)]
+        return self.constructor.construct_object(node, deep=True)
+
+
+def loads(text: str, file: str = "<string>") -> Doc:
+    """Parse one YAML document from ``text``; raise :class:`TaskError` on any problem."""
+    try:
+        nodes = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        pos = SourcePos(file, mark.line + 1, mark.column + 1) if mark else SourcePos(file, 1, 1)
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise TaskError.at(pos, "", f"YAML syntax error: {problem}") from None
+    except yaml.YAMLError as exc:  # pragma: no cover - reader errors without marks
+        raise TaskError.at(SourcePos(file, 1, 1), "", f"YAML error: {exc}") from None
+    nodes = [n for n in nodes if n is not None]
+    if not nodes:
+        raise TaskError.at(SourcePos(file, 1, 1), "", "file is empty")
+    if len(nodes) > 1:
+        raise TaskError.at(_pos(file, nodes[1]), "", "file holds more than one YAML document")
+    builder = _Builder(file)
+    builder.doc.data = builder.build(nodes[0], ())
+    return builder.doc
+
+
+def load(path: str | Path, *, display: str | None = None) -> Doc:
+    """Read and parse ``path``. ``display`` is the name used in messages (default: the path)."""
+    path = Path(path)
+    name = display or str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise TaskError.at(None, "", f"file not found: {path}") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise TaskError.at(None, "", f"cannot read {path}: {exc}") from None
+    return loads(text, name)

@@ -1,0 +1,163 @@
+"""Load-time errors: position, tree path and message; nothing runs."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+import bt_manip
+from bt_manip.errors import TaskError
+
+from .conftest import run_cli
+
+
+def messages(path) -> list[str]:
+    with pytest.raises(TaskError) as ei:
+        bt_manip.load_task(path)
+    return [str(d) for d in ei.value.diagnostics]
+
+
+def test_unknown_kind_did_you_mean(write_task):
+    p = write_task("""\
+        task: t
+        tree:
+          sequence:
+            - succes: {}
+        """)
+    (msg,) = messages(p)
+    assert msg == f"{p}:4:7: tree.sequence[0].succes: unknown node kind 'succes' (did you mean 'success'?)"
+
+
+def test_unknown_key_did_you_mean_and_range(write_task):
+    p = write_task("""\
+        task: t
+        scene: {SIM}/table_cup.yaml
+        tree:
+          sequence:
+            - close_gripper: {max_forse_n: 20}
+            - close_gripper: {max_force_n: -5}
+        """)
+    msgs = messages(p)
+    assert f"{p}:5:23: tree.sequence[0].close_gripper.max_forse_n: unknown key 'max_forse_n' (did you mean 'max_force_n'?)" in msgs
+    assert f"{p}:6:36: tree.sequence[1].close_gripper.max_force_n: must be > 0.0 (got -5)" in msgs
+
+
+def test_wrong_type(write_task):
+    p = write_task("""\
+        task: t
+        scene: {SIM}/table_cup.yaml
+        tree:
+          lift: {height_m: high}
+        """)
+    (msg,) = messages(p)
+    assert msg.startswith(f"{p}:4:20: tree.lift.height_m: expected a number (got 'high')")
+
+
+def test_duplicate_key(write_task):
+    p = write_task("task: a\ntree: success\ntask: b\n")
+    (msg,) = messages(p)
+    assert msg == f"{p}:3:1: task: duplicate key 'task' (first defined at line 1)"
+
+
+def test_yaml_syntax_error(write_task):
+    p = write_task("task: a\ntree: {sequence: [success\n")
+    (msg,) = messages(p)
+    assert msg.startswith(f"{p}:3:1: YAML syntax error")
+
+
+def test_empty_file_and_non_mapping_root(write_task):
+    assert messages(write_task("", "empty.yaml")) == [f"{write_task('', 'empty.yaml')}:1:1: file is empty"]
+    p = write_task("- success\n", "list.yaml")
+    (msg,) = messages(p)
+    assert "top level of a task file must be a mapping" in msg
+
+
+def test_python_tags_refused(write_task, tmp_path):
+    marker = tmp_path / "pwned"
+    p = write_task(f'task: a\ntree: !!python/object/apply:os.system ["touch {marker}"]\n')
+    (msg,) = messages(p)
+    assert ":2:7: tree: YAML tag 'tag:yaml.org,2002:python/object/apply:os.system' is not allowed" in msg
+    assert not marker.exists()
+
+
+def test_alias_bomb_refused_quickly(write_task):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    for i in range(1, 10):
+        prev = f"*a{i - 1}"
+        lines.append(f"a{i}: &a{i} [{', '.join([prev] * 9)}]")
+    lines += ["task: bomb", "tree: success"]
+    p = write_task("\n".join(lines) + "\n")
+    t0 = time.perf_counter()
+    (msg,) = messages(p)
+    assert time.perf_counter() - t0 < 2.0
+    assert "alias bomb" in msg
+
+
+def test_blackboard_read_before_write(write_task):
+    p = write_task("""\
+        task: t
+        scene: {SIM}/table_cup.yaml
+        tree:
+          sequence:
+            - plan_grasp: {object: "{cup}", output: "{grasps}"}
+            - detect_object: {target: cup, output: "{cup}"}
+        """)
+    (msg,) = messages(p)
+    assert msg == (f"{p}:5:7: tree.sequence[0].plan_grasp.object: reads blackboard key '{{cup}}' "
+                   "that no earlier node writes")
+
+
+def test_safety_loosening_rejected(write_task):
+    p = write_task("""\
+        task: t
+        safety: {max_force_n: 80}
+        tree: success
+        """)
+    (msg,) = messages(p)
+    assert msg == (f"{p}:2:23: safety.max_force_n: 80.0 loosens the safety limit max_force_n; "
+                   "the largest value allowed is 50.0 N")
+
+
+def test_grip_force_above_task_limit(write_task):
+    p = write_task("""\
+        task: t
+        scene: {SIM}/table_cup.yaml
+        safety: {max_grip_force_n: 15}
+        tree:
+          close_gripper: {max_force_n: 20}
+        """)
+    (msg,) = messages(p)
+    assert "close_gripper.max_force_n: 20.0 N is above the task's safety limit max_grip_force_n = 15.0 N" in msg
+
+
+def test_missing_scene_file_names_the_path(write_task, tmp_path):
+    p = write_task("task: t\nscene: nowhere/scene.yaml\ntree: success\n")
+    (msg,) = messages(p)
+    assert f"{p}:2:8: scene: scene file not found: nowhere/scene.yaml (tried {tmp_path / 'nowhere/scene.yaml'})" == msg
+
+
+def test_unknown_scene_object(write_task):
+    p = write_task("""\
+        task: t
+        scene: {SIM}/table_cup.yaml
+        tree:
+          detect_object: {target: cupp, output: "{c}"}
+        """)
+    (msg,) = messages(p)
+    assert "detect_object.target: no object 'cupp' in the scene (did you mean 'cup'?)" in msg
+
+
+def test_cli_exit_2_without_traceback(write_task):
+    p = write_task("task: t\ntree:\n  sequence: [{lfit: {}}]\n")
+    r = run_cli("run", str(p), "--no-log")
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr
+    assert f"{p}:3:15: tree.sequence[0].lfit: unknown node kind 'lfit' (did you mean 'lift'?)" in r.stderr
+    assert r.stdout == ""
+
+
+def test_cli_bad_flag_exit_2():
+    r = run_cli("run", "tasks/pick_cup.yaml", "--seed", "minus-one")
+    assert r.returncode == 2
+    assert "invalid int value" in r.stderr
