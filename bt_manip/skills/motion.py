@@ -42,6 +42,9 @@ class MotionSkill(Skill):
         self.plan_failed = (reason, message)
 
     def _next_phase(self) -> None:
+        if self.motion is not None:
+            self.feedback_message = (f"done [{self.phase + 1}/{len(self.phases)} phases, final error "
+                                     f"{self.motion.final_error_m * 1000:.2f} mm]")
         self.phase += 1
         if self.phase < len(self.phases):
             label, pos, orn, speed = self.phases[self.phase]
