@@ -102,6 +102,9 @@ class Plant:
         self.step_hooks: list[Callable[["Plant"], None]] = []
         #: The safety monitor, once one is attached (see bt_manip.safety.monitor).
         self.safety = None
+        #: Bodies that belong to people (hands, arms, torsos). Speed & separation monitoring
+        #: measures the distance from these to the robot and what it carries.
+        self.human_body_ids: list[int] = []
         self.settle(0.3)
         self.wrist.set_tare()
         for o in self.objects.values():

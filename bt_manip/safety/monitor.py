@@ -48,6 +48,10 @@ class SafetyMonitor:
         self.max_tcp_speed_mps = 0.0
         self.peak_force_n = 0.0
         self.min_human_distance_m: float | None = None
+        #: Current distance (m) from the nearest person to the robot; None when nobody is there.
+        self.human_distance_m: float | None = None
+        #: True while the handover skill holds the arm still and waits for the person's pull.
+        self.handover_hold = False
         #: Name of the motion node whose Safety wrapper is active, for events.
         self.active_node: str | None = None
         self.plant: "Plant | None" = None
