@@ -40,7 +40,11 @@ class FailureRecord:
 
 
 class SimClock:
-    """Sim time for the tree. With a plant it is the plant's clock; without, the runner advances it."""
+    """Sim time for the tree. With a plant it is the plant's clock; without, the runner advances it.
+
+    :meth:`active_now` is sim time minus the time the arm spent in protective stops: timeouts of
+    skills and of the ``timeout`` decorator use it, so waiting for a person does not use them up.
+    """
 
     def __init__(self, plant: "Plant | None" = None):
         self.plant = plant
@@ -48,6 +52,11 @@ class SimClock:
 
     def now(self) -> float:
         return self.plant.sim_time if self.plant is not None else self._t
+
+    def active_now(self) -> float:
+        monitor = getattr(self.plant, "safety", None)
+        paused = monitor.protective_stop_time_s if monitor is not None else 0.0
+        return self.now() - paused
 
     def advance(self, dt: float) -> None:
         self._t += dt

@@ -52,6 +52,8 @@ class SafetyMonitor:
         self.human_distance_m: float | None = None
         #: True while the handover skill holds the arm still and waits for the person's pull.
         self.handover_hold = False
+        #: Sim seconds spent in protective stops so far (excluded from skill timeouts).
+        self.protective_stop_time_s = 0.0
         #: Name of the motion node whose Safety wrapper is active, for events.
         self.active_node: str | None = None
         self.plant: "Plant | None" = None
