@@ -5,7 +5,14 @@ Measured traps this module avoids (see the plant notes): the fingers are not cou
 gear constraint couples them); one IK call from far away is inaccurate (we call plain IK every control
 step from the current state and clamp to the joint limits, and check reachability on a separate
 kinematic copy of the robot); stepping the orientation in one jump gives force transients (the
-orientation is interpolated with the position along one online trapezoidal profile).
+orientation is interpolated with the position along one online trapezoidal profile); pure position
+control is stiff at contact (an impedance law, :class:`Impedance`, makes the arm yield to an
+external force once the safety monitor engages it).
+
+Every move is advanced online, one physics step at a time, under :attr:`Panda.speed_cap_mps`, which
+the safety monitor may change at any step: a lower cap decelerates the move (2 m/s^2), a zero cap
+pauses it, a higher cap resumes it. Joint-space moves are time-scaled so that their TCP speed obeys
+the same cap.
 """
 
 from __future__ import annotations
@@ -35,6 +42,89 @@ ROBOT_MAX_TCP_SPEED_MPS = 1.0
 #: 0.25 m/s the hand turns at no more than 1 rad/s.
 RAD_AS_M = 0.25
 JOINT_MARGIN_RAD = 0.01
+#: Deceleration of a move when the speed cap drops (m/s^2 at the TCP). Measured stopping on the
+#: plant (``bench/bench_safety.py``): from 0.25 m/s in 0.12 s over 14 mm, from 0.5 m/s in 0.25 s.
+STOP_DECEL_MPS2 = 2.0
+#: A cap below this (m/s) counts as "stopped": settling timers of moves do not run.
+STANDSTILL_MPS = 0.005
+#: Speed (m/s) at which the arm may yield to a push; motion back toward the push obeys the cap.
+YIELD_SPEED_MPS = 0.25
+#: Largest offset (m) the impedance law may take from the commanded pose.
+MAX_YIELD_M = 0.30
+STIFFNESS_RANGE_NPM = (10.0, 2000.0)
+
+
+@dataclass(frozen=True)
+class ImpedanceParams:
+    """A translational mass-spring-damper per world axis: M x'' + D x' + K x = F_ext."""
+
+    mass_kg: float
+    stiffness_npm: tuple[float, float, float]
+    damping_ratio: float = 1.0
+
+    def clamped(self) -> "ImpedanceParams":
+        lo, hi = STIFFNESS_RANGE_NPM
+        k = tuple(float(min(hi, max(lo, v))) for v in self.stiffness_npm)
+        return ImpedanceParams(max(0.5, self.mass_kg), k, max(0.3, self.damping_ratio))
+
+
+#: Presets: 'compliant' yields 10 cm per 10 N; 'stiff' 5 mm per 10 N. Both critically damped.
+IMPEDANCE_PRESETS = {
+    "compliant": ImpedanceParams(2.0, (100.0, 100.0, 100.0), 1.0),
+    "stiff": ImpedanceParams(2.0, (2000.0, 2000.0, 2000.0), 1.0),
+}
+
+
+class Impedance:
+    """Admittance form of an impedance law on the position-controlled arm.
+
+    The offset ``x`` of the commanded TCP position from the move's reference follows
+    ``M x'' + D x' + K x = F`` per world axis, with ``F`` the external force on the hand while
+    :attr:`active`, and zero otherwise (the spring then returns the arm to the reference). The
+    offset's speed is capped: yielding along the force at :data:`YIELD_SPEED_MPS`, moving back toward
+    the reference at no more than the arm's speed cap (so a person who pushed is not pushed back
+    faster than the separation law allows). Stiffness is clamped to 10..2000 N/m.
+    """
+
+    def __init__(self, params: ImpedanceParams = IMPEDANCE_PRESETS["compliant"]):
+        self.set_params(params)
+        self.x = np.zeros(3)
+        self.v = np.zeros(3)
+        self.active = False
+
+    def set_params(self, params: ImpedanceParams) -> None:
+        self.params = params.clamped()
+        self.k = np.array(self.params.stiffness_npm)
+        self.m = self.params.mass_kg
+        self.d = 2.0 * self.params.damping_ratio * np.sqrt(self.k * self.m)
+
+    @property
+    def engaged(self) -> bool:
+        """True while the offset is not back at zero (or the law is driven by a force)."""
+        return self.active or float(np.abs(self.x).max()) > 1e-4 or float(np.abs(self.v).max()) > 1e-4
+
+    def step(self, force: np.ndarray, dt: float, return_cap_mps: float) -> None:
+        f = force if self.active else np.zeros(3)
+        # Semi-implicit Euler on each axis, with the damper implicit (stable for any D dt / M).
+        v = (self.v + dt * (f - self.k * self.x) / self.m) / (1.0 + dt * self.d / self.m)
+        speed = float(np.linalg.norm(v))
+        back = float(np.dot(v, self.x)) < 0.0  # moving back toward the reference
+        cap = min(YIELD_SPEED_MPS, return_cap_mps) if back else YIELD_SPEED_MPS
+        if speed > cap:
+            v = v * (cap / speed)
+        x = self.x + dt * v
+        n = float(np.linalg.norm(x))
+        if n > MAX_YIELD_M:
+            x = x * (MAX_YIELD_M / n)
+            v = np.zeros(3)
+        if not self.active and float(np.linalg.norm(x)) < 2e-4 and float(np.linalg.norm(v)) < 2e-3:
+            x, v = np.zeros(3), np.zeros(3)
+        self.x, self.v = x, v
+
+    def absorb(self) -> None:
+        """Forget the offset (the reference has been moved to where the arm is)."""
+        self.x = np.zeros(3)
+        self.v = np.zeros(3)
 
 
 @dataclass
@@ -51,7 +141,7 @@ class Motion:
     goal_orn: np.ndarray
     max_speed_mps: float
     accel_mps2: float = 0.5
-    stop_decel_mps2: float = 2.0
+    stop_decel_mps2: float = STOP_DECEL_MPS2
     pos_tol_m: float = 0.002
     orn_tol_rad: float = 0.02
     settle_timeout_s: float = 1.0
@@ -61,6 +151,7 @@ class Motion:
     reason: str | None = None
     settle_time_s: float = 0.0
     final_error_m: float = math.nan
+    ik_done: bool = False
     length: float = field(init=False)
     lin_len: float = field(init=False)
 
@@ -183,7 +274,15 @@ class Panda:
         self.joint_motion: dict | None = None
         #: Speed cap (m/s) set by the safety monitor every step; skills cannot raise it.
         self.speed_cap_mps = ROBOT_MAX_TCP_SPEED_MPS
+        #: Largest finger force (N) any command may use; set by the safety monitor.
+        self.grip_force_cap_n = math.inf
         self.halted = False
+        #: The impedance law; the monitor sets ``impedance.active`` and :attr:`external_force`.
+        self.impedance = Impedance()
+        #: External force on the hand (N, world frame) the impedance law yields to.
+        self.external_force = np.zeros(3)
+        #: Joint targets sent to the motors (the reference plus the impedance offset).
+        self.q_cmd = self.q_target.copy()
         self.gripper_target_m = 2 * FINGER_MAX_M
         self.gripper_force_n = 20.0
         self.cmd_pos, self.cmd_orn = self.tcp_pose()
@@ -224,6 +323,17 @@ class Panda:
         m = r @ np.array(st[2][3:])
         return np.concatenate([f, m])
 
+    def link_names(self) -> dict[int, str]:
+        names = {-1: "panda_link0"}
+        for j in range(p.getNumJoints(self.body, physicsClientId=self.client)):
+            names[j] = p.getJointInfo(self.body, j, physicsClientId=self.client)[12].decode()
+        return names
+
+    @property
+    def paused(self) -> bool:
+        """True while the safety layer holds the arm (zero speed cap, or yielding to a force)."""
+        return self.speed_cap_mps < STANDSTILL_MPS or self.impedance.active
+
     @property
     def moving(self) -> bool:
         return (self.motion is not None and self.motion.state == "running") or (
@@ -250,7 +360,7 @@ class Panda:
         duration = max(float(np.max(dq / (np.array(MAX_JOINT_SPEED_RADPS) * speed_frac))), 0.2)
         self.motion = None
         self.joint_motion = {"q0": q0, "q1": q_goal, "t": 0.0, "T": duration, "state": "running",
-                             "settle": 0.0}
+                             "settle": 0.0, "rate": 0.0}
         return self.joint_motion
 
     def cancel(self) -> None:
@@ -263,64 +373,134 @@ class Panda:
         self.joint_motion = None
 
     def halt(self) -> None:
-        """Emergency stop (category 2): cancel motion and hold the measured position."""
+        """Emergency stop (category 2): cancel motion and hold the measured position.
+
+        The impedance law stays in force: a held arm still yields to a push above the force limit.
+        """
         self.cancel()
         self.halted = True
         self.q_target = self.q()
-        self.cmd_pos, self.cmd_orn = self.tcp_pose()
+        self.q_cmd = self.q_target.copy()
+        pos, orn = self.tcp_pose()
+        self.cmd_pos, self.cmd_orn = pos - self.impedance.x, orn
         self._apply_arm(np.zeros(7))
 
     def release_halt(self) -> None:
+        """Leave the emergency hold (after a reset): the arm keeps holding where it is."""
+        if self.halted and self.impedance.engaged:
+            self.cmd_pos = self.cmd_pos + self.impedance.x
+            self.impedance.absorb()
+            self.q_target = self.q_cmd.copy()
         self.halted = False
 
     def set_gripper(self, width_m: float, force_n: float) -> None:
-        """Drive both fingers towards ``width_m`` total opening, each pushing at most ``force_n``."""
+        """Drive both fingers towards ``width_m`` total opening, each pushing at most ``force_n``
+        (and never more than :attr:`grip_force_cap_n`, the task's grip force limit)."""
         self.gripper_target_m = float(np.clip(width_m, 0.0, 2 * FINGER_MAX_M))
-        self.gripper_force_n = float(max(0.0, force_n))
+        self.gripper_force_n = float(min(max(0.0, force_n), self.grip_force_cap_n))
         self._apply_gripper()
+
+    def cap_grip_force(self, cap_n: float) -> None:
+        """Set the finger force ceiling; a command above it is lowered at once."""
+        self.grip_force_cap_n = float(cap_n)
+        if self.gripper_force_n > cap_n:
+            self.gripper_force_n = float(cap_n)
+            self._apply_gripper()
 
     # -- per-step control ----------------------------------------------------------------------
     def control(self, dt: float) -> None:
         """Called by the plant before every physics step."""
-        if self.halted:
-            return
         dq_ff = np.zeros(7)
-        if self.motion is not None and self.motion.state == "running":
-            m = self.motion
-            pos, orn = m.advance(dt, self.speed_cap_mps)
-            self.cmd_pos, self.cmd_orn = pos, orn
-            q_prev = self.q_target
-            self.q_target = self._ik(pos, orn)
-            dq_ff = (self.q_target - q_prev) / dt
-            if m.at_end:
-                m.settle_time_s += dt
-                tpos, torn = self.tcp_pose()
-                perr = float(np.linalg.norm(tpos - m.goal_pos))
-                oerr = quat_angle(torn, m.goal_orn)
-                m.final_error_m = perr
-                if perr <= m.pos_tol_m and oerr <= m.orn_tol_rad:
-                    m.state = "done"
-                elif m.settle_time_s > m.settle_timeout_s:
-                    m.state = "failed"
-                    m.reason = "TRACKING"
-        elif self.joint_motion is not None and self.joint_motion["state"] == "running":
-            jm = self.joint_motion
-            jm["t"] = min(jm["T"], jm["t"] + dt)
-            u = jm["t"] / jm["T"]
-            u = u * u * (3 - 2 * u)  # smoothstep: zero speed at both ends
-            q_prev = self.q_target
-            self.q_target = jm["q0"] + u * (jm["q1"] - jm["q0"])
-            dq_ff = (self.q_target - q_prev) / dt
-            if jm["t"] >= jm["T"]:
-                jm["settle"] += dt
-                err = float(np.max(np.abs(self.q() - jm["q1"])))
-                if err < 0.01:
-                    jm["state"] = "done"
-                    self.cmd_pos, self.cmd_orn = self.tcp_pose()
-                elif jm["settle"] > 1.0:
-                    jm["state"] = "failed"
-                    self.cmd_pos, self.cmd_orn = self.tcp_pose()
+        if not self.halted:
+            if self.motion is not None and self.motion.state == "running":
+                dq_ff = self._advance_cartesian(self.motion, dt)
+            elif self.joint_motion is not None and self.joint_motion["state"] == "running":
+                dq_ff = self._advance_joints(self.joint_motion, dt)
+        imp = self.impedance
+        was_engaged = imp.engaged
+        imp.step(self.external_force, dt, self.speed_cap_mps)
+        if imp.engaged:
+            ref_pos, ref_orn = self._reference_pose()
+            q_prev = self.q_cmd
+            self.q_cmd = self._ik(ref_pos + imp.x, ref_orn)
+            dq_ff = (self.q_cmd - q_prev) / dt
+        else:
+            if was_engaged:
+                self._after_yield()
+            self.q_cmd = self.q_target
         self._apply_arm(dq_ff)
+
+    def _advance_cartesian(self, m: Motion, dt: float) -> np.ndarray:
+        s_prev = m.s
+        pos, orn = m.advance(dt, self.speed_cap_mps)
+        self.cmd_pos, self.cmd_orn = pos, orn
+        q_prev = self.q_target
+        if m.s != s_prev or (m.at_end and not self.paused) or not m.ik_done:
+            # Re-solving IK for a pose that has not moved lets the elbow creep in the null space
+            # (measured 3.5 mm/s during a long pause), so a paused move keeps its joint targets.
+            self.q_target = self._ik(pos, orn)
+            m.ik_done = True
+        dq_ff = (self.q_target - q_prev) / dt
+        if m.at_end and not self.paused:
+            m.settle_time_s += dt
+            tpos, torn = self.tcp_pose()
+            perr = float(np.linalg.norm(tpos - m.goal_pos))
+            oerr = quat_angle(torn, m.goal_orn)
+            m.final_error_m = perr
+            if perr <= m.pos_tol_m and oerr <= m.orn_tol_rad:
+                m.state = "done"
+            elif m.settle_time_s > m.settle_timeout_s:
+                m.state = "failed"
+                m.reason = "TRACKING"
+        return dq_ff
+
+    def _advance_joints(self, jm: dict, dt: float) -> np.ndarray:
+        """Advance a joint move, time-scaled so that its TCP speed stays under the speed cap."""
+        def q_at(t: float) -> np.ndarray:
+            u = min(1.0, t / jm["T"])
+            u = u * u * (3 - 2 * u)  # smoothstep: zero speed at both ends
+            return jm["q0"] + u * (jm["q1"] - jm["q0"])
+
+        t = jm["t"]
+        # TCP speed this move would have at full rate, on the kinematic copy.
+        p0, _ = self.kin.fk(q_at(t))
+        p1, _ = self.kin.fk(q_at(min(jm["T"], t + dt)))
+        v_full = float(np.linalg.norm(p1 - p0)) / dt
+        target = 1.0 if v_full < 1e-6 else min(1.0, self.speed_cap_mps / v_full)
+        span = max(v_full, 0.05)
+        if target < jm["rate"]:
+            jm["rate"] = max(target, jm["rate"] - dt * STOP_DECEL_MPS2 / span)
+        else:
+            jm["rate"] = min(target, jm["rate"] + dt * 0.5 / span)
+        jm["t"] = min(jm["T"], t + dt * jm["rate"])
+        q_prev = self.q_target
+        self.q_target = q_at(jm["t"])
+        dq_ff = (self.q_target - q_prev) / dt
+        if jm["t"] >= jm["T"] and not self.paused:
+            jm["settle"] += dt
+            err = float(np.max(np.abs(self.q() - jm["q1"])))
+            if err < 0.01:
+                jm["state"] = "done"
+                self.cmd_pos, self.cmd_orn = self.tcp_pose()
+            elif jm["settle"] > 1.0:
+                jm["state"] = "failed"
+                self.cmd_pos, self.cmd_orn = self.tcp_pose()
+        return dq_ff
+
+    def _reference_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The pose the impedance offset is added to: the move's current point, or the hold pose."""
+        if not self.halted and self.joint_motion is not None and self.joint_motion["state"] == "running":
+            return self.kin.fk(self.q_target)
+        return self.cmd_pos, self.cmd_orn
+
+    def _after_yield(self) -> None:
+        """The offset is back at zero: continue from the joint targets the arm has now."""
+        jm = self.joint_motion
+        if not self.halted and jm is not None and jm["state"] == "running":
+            # Re-plan the rest of the joint move from where the arm is (null space may have moved).
+            self.move_joints(jm["q1"])
+        elif self.motion is None or self.motion.state != "running" or self.halted:
+            self.q_target = self.q_cmd.copy()
 
     def _ik(self, pos, orn) -> np.ndarray:
         sol = p.calculateInverseKinematics(
@@ -331,7 +511,7 @@ class Panda:
 
     def _apply_arm(self, dq_ff: np.ndarray) -> None:
         p.setJointMotorControlArray(
-            self.body, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=list(self.q_target),
+            self.body, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=list(self.q_cmd),
             targetVelocities=list(dq_ff), forces=list(MAX_TORQUE_NM),
             positionGains=[0.2] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client,
         )

@@ -105,6 +105,10 @@ class Plant:
         #: Bodies that belong to people (hands, arms, torsos). Speed & separation monitoring
         #: measures the distance from these to the robot and what it carries.
         self.human_body_ids: list[int] = []
+        from .human import add_humans
+
+        #: People moving in the scene (their bodies are in human_body_ids).
+        self.humans = add_humans(self)
         self.settle(0.3)
         self.wrist.set_tare()
         for o in self.objects.values():

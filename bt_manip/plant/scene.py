@@ -16,6 +16,7 @@ from ..errors import TaskError
 from ..spec.base import Spec
 from ..spec.validate import validate
 from ..yamlpos import Doc, load
+from .human import HumanSpec
 
 Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -126,6 +127,7 @@ class SceneSpec(Spec):
     table: TableSpec = TableSpec()
     objects: tuple[SceneObject, ...] = ()
     min_separation_m: float = Field(0.03, ge=0, description="Free gap between placed objects (m).")
+    humans: tuple[HumanSpec, ...] = Field((), description="People in the scene (see bt_manip.plant.human).")
 
     @model_validator(mode="after")
     def _unique_names(self) -> "SceneSpec":

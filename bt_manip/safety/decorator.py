@@ -4,11 +4,18 @@ Tick rules:
 
 * SUCCESS when the wrapped motion succeeds and no emergency stop is latched.
 * FAILURE with reason ``ESTOP`` as soon as an emergency stop is latched (the child is halted and
-  not ticked again); otherwise FAILURE with the child's own reason.
-* RUNNING while the child runs.
+  not ticked again); FAILURE with ``HUMAN_BLOCKING`` when a protective stop for a person has lasted
+  longer than the task's ``human_patience_s`` while the child runs (the child is halted);
+  otherwise FAILURE with the child's own reason.
+* RUNNING while the child runs (also while a protective stop holds the arm).
 
-While its child runs, the decorator tells the plant's monitor which node is active (for events); the
+While its child runs, the decorator tells the plant's monitor which node is active (for events)
+and which objects the motion means to touch (its grasp target, for collision detection); the
 monitor enforces the limits at every physics step, so the limits hold between ticks too.
+
+The grasp target of a motion is what its ``contact_targets()`` method returns, if it has one;
+otherwise the objects named by the grasps or object estimates it reads from the blackboard. A
+target stays allowed until a later motion names another.
 """
 
 from __future__ import annotations
@@ -21,6 +28,36 @@ from py_trees.common import Status
 if TYPE_CHECKING:  # pragma: no cover
     from ..builder import NodeContext
     from .monitor import SafetyMonitor
+
+
+def _names_in(value: Any, out: set[str]) -> None:
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            _names_in(v, out)
+        return
+    obj = getattr(value, "object", None)
+    if isinstance(obj, str):
+        out.add(obj)
+    elif hasattr(value, "position_m") and isinstance(getattr(value, "name", None), str):
+        out.add(value.name)
+
+
+def contact_targets(child: py_trees.behaviour.Behaviour) -> set[str]:
+    """Scene objects a motion leaf intends to touch."""
+    fn = getattr(child, "contact_targets", None)
+    if callable(fn):
+        return set(fn())
+    out: set[str] = set()
+    spec = getattr(child, "spec", None)
+    read = getattr(child, "read", None)
+    if spec is None or read is None or not hasattr(spec, "bb_reads"):
+        return out
+    for fname in spec.bb_reads():
+        try:
+            _names_in(read(fname), out)
+        except KeyError:
+            continue
+    return out
 
 
 class Safety(py_trees.decorators.Decorator):
@@ -37,20 +74,31 @@ class Safety(py_trees.decorators.Decorator):
         self.reason = None
         if self.monitor is not None:
             self.monitor.active_node = self.ctx.path
+            if self.monitor.plant is not None:
+                self.monitor.set_grasp_targets(contact_targets(self.decorated))
+
+    def _fail(self, reason: str, message: str) -> Iterator[py_trees.behaviour.Behaviour]:
+        if self.status != Status.RUNNING:
+            self.initialise()
+        if self.decorated.status == Status.RUNNING:
+            self.decorated.stop(Status.INVALID)
+        self.reason = reason
+        self.feedback_message = f"{reason}: {message}"
+        self.ctx.record_failure(self, reason, message)
+        self.stop(Status.FAILURE)
+        self.status = Status.FAILURE
+        yield self
 
     def tick(self) -> Iterator[py_trees.behaviour.Behaviour]:
-        if self.monitor is not None and self.monitor.estopped:
-            if self.status != Status.RUNNING:
-                self.initialise()
-            if self.decorated.status == Status.RUNNING:
-                self.decorated.stop(Status.INVALID)
-            ev = self.monitor.estop
-            self.reason = "ESTOP"
-            self.feedback_message = f"ESTOP: {ev}"
-            self.ctx.record_failure(self, "ESTOP", str(ev))
-            self.stop(Status.FAILURE)
-            self.status = Status.FAILURE
-            yield self
+        m = self.monitor
+        if m is not None and m.estopped:
+            yield from self._fail("ESTOP", str(m.estop))
+            return
+        patience = m.limits.human_patience_s if m is not None else 0.0
+        if (m is not None and self.decorated.status == Status.RUNNING and m.stop_run_s > patience):
+            yield from self._fail(
+                "HUMAN_BLOCKING", f"protective stop for {m.stop_run_s:.1f} s, longer than the patience "
+                f"of {patience:.1f} s (person at {m.human_distance_m if m.human_distance_m is not None else float('nan'):.3f} m)")
             return
         yield from super().tick()
 
@@ -60,8 +108,10 @@ class Safety(py_trees.decorators.Decorator):
             self.reason = getattr(self.decorated, "reason", None)
         m = self.monitor
         if m is not None:
+            d = "-" if m.human_distance_m is None else f"{m.human_distance_m:.2f} m"
             self.feedback_message = (
-                f"limits [speed {m.plant.arm.speed_cap_mps:.2f} m/s, force {m.limits.max_force_n:.0f} N]"
+                f"limits [speed {m.speed_limit_mps:.2f} m/s, force {m.limits.max_force_n:.0f} N, "
+                f"person {d}]"
             )
         return status
 

@@ -1,27 +1,88 @@
-"""The safety monitor: runs at every physics step, enforces the limits the Safety decorators arm.
+"""The safety monitor: runs at every physics step and enforces the limits around every motion.
 
-It caps the TCP speed the arm controller may command, watches the filtered wrist force, and latches
-an emergency stop (the arm holds position, stop category 2) when a limit is crossed. Events carry
-their cause, the measured value, the limit, the sim time and the node that was active.
+Rules, in the order they are checked at each step (after ``stepSimulation`` and the sensors):
+
+1. **Force.** The wrist force (median-filtered, tared, with the held object's weight removed) is the
+   external force on the hand. Above ``max_force_n`` the arm's impedance law takes over and the arm
+   yields along the force (and the move it was making pauses); above 1.5 x ``max_force_n`` (never
+   above 150 N) a latched emergency stop. Yielding stays in force during an emergency stop.
+2. **Collision.** Contact of any robot link with anything but the grasp target, the held object and
+   the surface either rests on: a latched emergency stop naming the link, the body and the force.
+3. **Speed & separation.** ``d`` is the distance from the nearest part of any person to the nearest
+   part of the robot or what it carries. The TCP speed limit is the robot's limit for d >= 2.0 m,
+   min(0.25, 0.5 (d - 0.3) / 1.7) m/s from 2.0 m down to 0.3 m, and 0 (a protective stop that
+   resumes by itself) below 0.3 m; below 0.1 m a latched emergency stop. The limit holds for every
+   point of every link moving toward the person, not only for the TCP. Mode ``iso_ts_15066`` also
+   keeps the protective separation distance S_p (see :meth:`SafetyMonitor.iso_speed_limit`).
+   To keep the limit at every step and not only on average, the arm is commanded with a look-ahead:
+   the limit at the distance the person could have closed to by the time the arm has slowed down
+   (person at ``human_speed_mps``), and 5 % under it to absorb tracking overshoot.
+4. **Handover.** While ``handover_hold`` is set (the handover skill holds the arm still and waits
+   for the pull) the arm's speed cap is zero and the distance e-stop gives way to the force rules;
+   this lasts, with the arm held still, until the hand is back beyond the e-stop distance. If the arm
+   moves anyway (TCP faster than 2 cm/s without yielding to a force), rule 3 applies in full.
+
+The monitor acts within the step in which a filtered signal crosses its limit: an emergency stop
+halts the arm before the next control step (stop category 2: the arm holds position, and still
+yields to a push). Events carry their cause, the measured value, the limit, the sim time and the
+motion node that was active.
+
+Time in protective stops (the arm held for a person, or yielding to a push) accumulates in
+:attr:`SafetyMonitor.protective_stop_time_s`; the tree's ``SimClock.active_now()`` subtracts it, so
+waiting for a person does not use up timeouts. A stop that lasts longer than
+``human_patience_s`` makes the Safety decorator fail the running motion with ``HUMAN_BLOCKING``.
+
+Measured on the plant (``bench/bench_safety.py`` prints them again): reaction time T_r, from a cap
+change at one step to the TCP speed falling below 95 % of its value, 2 physics steps (8.3 ms at
+240 Hz); stopping at the 2.0 m/s^2 stop deceleration, from 0.25 m/s in 0.12 s over 14 mm, from
+0.5 m/s in 0.25 s over 60 mm, i.e. T_s(v) = v / 2.0 m/s^2 and S_s(v) = v^2 / (2 x 2.0 m/s^2).
+
+Resetting: :meth:`SafetyMonitor.reset` clears a latched stop once its cause is gone. A run whose
+tree resets an emergency stop and then succeeds ends with exit code 0: no stop is latched at the
+end. The report's ``safety`` block still lists the stop and its reset among the events, and
+counts ``estop_resets``.
 """
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
+import pybullet as p
 
+from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_MPS, ImpedanceParams
 from .limits import SafetySpec
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..plant.plant import Plant
 
+#: Measured reaction time of the plant: a new speed cap shows in the TCP speed 2 steps later.
+REACTION_TIME_S = 2.0 / 240.0
+#: The arm is commanded this fraction of the speed limit (tracking overshoot measured <= 1 %).
+TRACKING_MARGIN = 0.95
+#: During a handover hold the arm counts as still below this TCP speed (m/s).
+HOLD_STILL_MPS = 0.02
+#: Compliance ends when the external force falls below this fraction of max_force_n.
+RELEASE_FRACTION = 0.5
+#: ... and not before the arm has yielded for this long (s).
+MIN_YIELD_S = 0.2
+#: A speed above the limit by more than this (m/s) counts as a violation in the statistics.
+VIOLATION_TOL_MPS = 1e-3
+#: Bound on the speed of any point of the robot or what it carries (TCP capped at 1.0 m/s).
+ROBOT_POINT_SPEED_BOUND_MPS = 1.5
+#: Every person-robot pair is measured at least this often, even when it cannot be the nearest.
+REFRESH_S = 0.1
+#: Contact deeper than this (m), or with a normal force, is touching.
+TOUCH_DISTANCE_M = 0.0005
+
 
 @dataclass
 class SafetyEvent:
-    kind: str  # 'estop', 'protective_stop', 'compliance', ...
-    cause: str  # 'force', 'speed', 'human_distance', 'collision', ...
+    kind: str  # 'estop', 'protective_stop', 'resume', 'compliance', 'compliance_end', 'reset'
+    cause: str  # 'force', 'human_distance', 'collision', ...
     value: float
     limit: float
     sim_time_s: float
@@ -29,12 +90,17 @@ class SafetyEvent:
     detail: str = ""
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d["value"] = round(d["value"], 4)
+        d["limit"] = round(d["limit"], 4)
+        d["sim_time_s"] = round(d["sim_time_s"], 4)
+        return d
 
     def __str__(self) -> str:
         node = f" in {self.node}" if self.node else ""
         extra = f" ({self.detail})" if self.detail else ""
-        return (f"{self.kind}: {self.cause} {self.value:.3g} over limit {self.limit:.3g} at "
+        rel = "under" if self.cause == "human_distance" else "over"
+        return (f"{self.kind}: {self.cause} {self.value:.3g} {rel} limit {self.limit:.3g} at "
                 f"t={self.sim_time_s:.3f} s{node}{extra}")
 
 
@@ -48,47 +114,417 @@ class SafetyMonitor:
         self.max_tcp_speed_mps = 0.0
         self.peak_force_n = 0.0
         self.min_human_distance_m: float | None = None
-        #: Current distance (m) from the nearest person to the robot; None when nobody is there.
+        #: Current distance (m) from the nearest person to the robot; None when nobody is within
+        #: the sensing range (:attr:`query_distance_m`) or there are no people.
         self.human_distance_m: float | None = None
         #: True while the handover skill holds the arm still and waits for the person's pull.
         self.handover_hold = False
         #: Sim seconds spent in protective stops so far (excluded from skill timeouts).
         self.protective_stop_time_s = 0.0
+        #: Length (s) of the protective stop going on now (0 when the arm is not held for a person).
+        self.stop_run_s = 0.0
         #: Name of the motion node whose Safety wrapper is active, for events.
         self.active_node: str | None = None
         self.plant: "Plant | None" = None
+        # Current values, for traces and logs.
+        self.tcp_speed_mps = 0.0
+        self.force_n = 0.0
+        self.external_force = np.zeros(3)
+        self.speed_limit_mps = limits.max_tcp_speed_mps
+        self.commanded_cap_mps = limits.max_tcp_speed_mps
+        self.link_toward_speed_mps = 0.0
+        self.protective_stop = False
+        self.compliant = False
+        self.held_body: int | None = None
+        #: Bodies a motion may touch: the grasp targets declared by the motion leaves.
+        self.grasp_targets: set[int] = set()
+        # Statistics.
+        self.speed_violation_steps = 0
+        self.link_speed_violation_steps = 0
+        self.steps = 0
+        self.estop_resets = 0
+        self._pairs: dict[tuple[int, int], tuple[float, float, list]] = {}
+        self._ratio = 1.0
+        self._handover_latch = False
+        self._comp_since = 0.0
+        self._estop_body: int | None = None
+        self._nearest = ""
+        self._weights: deque[float] = deque(maxlen=5)
 
+    # -- installation ------------------------------------------------------------------------
     def attach(self, plant: "Plant") -> "SafetyMonitor":
         self.plant = plant
+        self._weights = deque(maxlen=plant.wrist.buf.maxlen)
         plant.step_hooks.insert(0, self)
-        plant.arm.speed_cap_mps = min(plant.arm.speed_cap_mps, self.limits.max_tcp_speed_mps)
         plant.safety = self
+        arm = plant.arm
+        arm.speed_cap_mps = min(arm.speed_cap_mps, self.limits.max_tcp_speed_mps)
+        arm.cap_grip_force(self.limits.max_grip_force_n)
+        preset = IMPEDANCE_PRESETS[self.limits.impedance]
+        if self.limits.impedance_stiffness_npm is not None:
+            preset = ImpedanceParams(preset.mass_kg, self.limits.impedance_stiffness_npm, preset.damping_ratio)
+        arm.impedance.set_params(preset)
+        self.link_names = arm.link_names()
+        humans = getattr(plant, "humans", []) or []
+        self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
+        #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
+        self.query_distance_m = self.limits.full_speed_distance_m + 1.0
         return self
 
     @property
     def estopped(self) -> bool:
         return self.estop is not None
 
+    def _event(self, kind: str, cause: str, value: float, limit: float, detail: str = "") -> SafetyEvent:
+        ev = SafetyEvent(kind, cause, float(value), float(limit), self.plant.sim_time, self.active_node, detail)
+        self.events.append(ev)
+        return ev
+
     def latch(self, cause: str, value: float, limit: float, detail: str = "") -> None:
+        """Latch an emergency stop: the arm holds position from the next control step on."""
         if self.estop is not None:
             return
-        plant = self.plant
-        ev = SafetyEvent("estop", cause, float(value), float(limit), plant.sim_time, self.active_node, detail)
-        self.estop = ev
-        self.events.append(ev)
-        plant.arm.halt()
+        self.estop = self._event("estop", cause, value, limit, detail)
+        self.plant.arm.halt()
 
+    # -- the law -----------------------------------------------------------------------------
+    def linear_speed_limit(self, d: float | None) -> float:
+        """The default law: TCP speed limit (m/s) at distance ``d`` (None: nobody in range)."""
+        lim = self.limits
+        if d is None or d >= lim.full_speed_distance_m:
+            return lim.max_tcp_speed_mps
+        stop = lim.protective_stop_distance_m
+        if d < stop:
+            return 0.0
+        v = 0.5 * (d - stop) / (lim.full_speed_distance_m - stop)
+        return min(lim.collaborative_speed_mps, lim.max_tcp_speed_mps, v)
+
+    def iso_separation_m(self, v_r: float) -> float:
+        """ISO/TS 15066 protective separation distance S_p (m) for a robot speed ``v_r`` (m/s).
+
+        S_p = S_h + S_r + S_s + C + Z_d + Z_r with S_h = v_h (T_r + T_s), S_r = v_r T_r,
+        S_s = v_r^2 / (2 a), T_s = v_r / a; T_r and a as measured on the plant.
+        """
+        lim = self.limits
+        a = STOP_DECEL_MPS2
+        t_s = v_r / a
+        s_h = lim.human_speed_mps * (REACTION_TIME_S + t_s)
+        s_r = v_r * REACTION_TIME_S
+        s_s = v_r * v_r / (2 * a)
+        return s_h + s_r + s_s + lim.intrusion_distance_m + lim.human_uncertainty_m + lim.robot_uncertainty_m
+
+    def iso_speed_limit(self, d: float) -> float:
+        """Largest robot speed (m/s) whose S_p fits in the distance ``d``; 0 when even S_p(0) does not."""
+        lim = self.limits
+        a = STOP_DECEL_MPS2
+        qa = 1.0 / (2 * a)
+        qb = lim.human_speed_mps / a + REACTION_TIME_S
+        qc = self.iso_separation_m(0.0) - d
+        if qc >= 0:
+            return 0.0
+        return (-qb + math.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa)
+
+    def speed_limit(self, d: float | None) -> float:
+        """TCP speed limit (m/s) at distance ``d`` in the task's separation mode."""
+        v = self.linear_speed_limit(d)
+        if self.limits.separation == "iso_ts_15066" and d is not None:
+            v = min(v, self.iso_speed_limit(d))
+        return v
+
+    # -- per step ------------------------------------------------------------------------------
     def __call__(self, plant: "Plant") -> None:
         arm = plant.arm
+        dt = plant.dt
+        self.steps += 1
         speed = float(np.linalg.norm(arm.tcp_velocity()))
+        self.tcp_speed_mps = speed
         self.max_tcp_speed_mps = max(self.max_tcp_speed_mps, speed)
-        force = plant.wrist.force_n
-        self.peak_force_n = max(self.peak_force_n, force)
-        if self.estop is not None:
+        held = plant.grasped_body()
+        self.held_body = held
+        force = self._external_force(plant, held)
+        fn = float(np.linalg.norm(force))
+        self.external_force = force
+        self.force_n = fn
+        self.peak_force_n = max(self.peak_force_n, fn)
+        arm.external_force = force
+        d, link_pts = self._separation(plant, held)
+        self.human_distance_m = d
+        if d is not None:
+            self.min_human_distance_m = d if self.min_human_distance_m is None else min(self.min_human_distance_m, d)
+        u_max = self._toward_speed(plant, link_pts, held)
+        self.link_toward_speed_mps = u_max
+
+        self._force_rules(fn)
+        exempt = self._handover_state(d, speed)
+        self._collision_rules(plant, held, exempt)
+        limit = self.speed_limit(d)
+        if d is not None and d < self.limits.estop_distance_m and not exempt:
+            self.latch("human_distance", d, self.limits.estop_distance_m, self._nearest)
+
+        # The cap the arm is commanded with: the limit ahead, under the tracking margin, shared
+        # out so that no link moves toward the person faster than the TCP limit.
+        cap = self.limits.max_tcp_speed_mps
+        if d is not None:
+            v_now = max(speed, u_max)
+            t_stop = REACTION_TIME_S + v_now / STOP_DECEL_MPS2
+            closing = (self.limits.human_speed_mps * t_stop + v_now * REACTION_TIME_S
+                       + v_now * v_now / (2 * STOP_DECEL_MPS2))
+            cap = self.speed_limit(d - closing)
+            if speed > 0.02:
+                self._ratio = u_max / speed
+            cap = cap / max(1.0, self._ratio)
+        cap *= TRACKING_MARGIN
+        if self.handover_hold or self._handover_latch:
+            cap = 0.0
+        arm.speed_cap_mps = cap
+        self.commanded_cap_mps = cap
+        self.speed_limit_mps = max(limit, YIELD_SPEED_MPS) if arm.impedance.active else limit
+        self.compliant = arm.impedance.active
+        if speed > self.speed_limit_mps + VIOLATION_TOL_MPS:
+            self.speed_violation_steps += 1
+        if u_max > limit + VIOLATION_TOL_MPS and not arm.impedance.active:
+            self.link_speed_violation_steps += 1
+        self._protective_accounting(d, limit, cap, dt)
+
+    # -- measurements --------------------------------------------------------------------------
+    def _payload_kg(self, plant: "Plant", body: int) -> float:
+        """The held object's mass as the object model gives it (the scene's nominal value)."""
+        for o in plant.objects.values():
+            if o.body == body:
+                m = getattr(o.spec, "mass_kg", None)
+                if isinstance(m, tuple):
+                    return 0.5 * (m[0] + m[1])
+                return float(m) if m is not None else float(o.mass_kg)
+        return 0.0
+
+    def _external_force(self, plant: "Plant", held: int | None) -> np.ndarray:
+        """External force on the hand (N, world frame): the wrist reading, tared, minus the held
+        object's weight while nothing else supports it, with the sign of a force on the robot."""
+        reading = plant.wrist.force.copy()
+        weight = 0.0
+        if held is not None and not self._supported(plant, held):
+            weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
+        # The same running median as the wrist signal, so lift-off and set-down line up with it.
+        self._weights.append(weight)
+        reading[2] -= float(np.median(self._weights))
+        return -reading
+
+    def _supported(self, plant: "Plant", body: int) -> bool:
+        for pt in p.getContactPoints(bodyA=body, physicsClientId=plant.client):
+            if pt[2] != plant.robot and pt[2] not in plant.human_body_ids:
+                return True
+        return False
+
+    def _separation(self, plant: "Plant", held: int | None) -> tuple[float | None, list]:
+        """Nearest person-robot distance, with exact minimum and few queries.
+
+        Each (person part, robot or held object) pair keeps its last measured distance; its lower
+        bound shrinks at the fastest speed people and robot can close. A pair is measured again
+        when its bound could make it the nearest, or every REFRESH_S; pairs known to be beyond the
+        sensing range are not measured at all. Returns (distance or None, closest points per pair).
+        """
+        humans = plant.human_body_ids
+        if not humans:
+            return None, []
+        t = plant.sim_time
+        q = self.query_distance_m
+        vb = self.human_max_speed_mps + ROBOT_POINT_SPEED_BOUND_MPS
+        robot_side = [plant.robot] + ([held] if held is not None else [])
+        cands = []
+        for hb in humans:
+            for rb in robot_side:
+                rec = self._pairs.get((hb, rb))
+                lb = -math.inf if rec is None else rec[0] - vb * (t - rec[1])
+                cands.append((lb, hb, rb, rec))
+        cands.sort(key=lambda c: c[0])
+        best = math.inf
+        pts_all: list = []
+        nearest = None
+        for lb, hb, rb, rec in cands:
+            stale = rec is None or t - rec[1] >= REFRESH_S
+            if lb >= q and not stale:
+                continue
+            if lb > best and not stale:
+                pts_all.append((rb, rec[2]))
+                continue
+            pts = p.getClosestPoints(hb, rb, q, physicsClientId=plant.client)
+            dist = min((pt[8] for pt in pts), default=q)
+            self._pairs[(hb, rb)] = (dist, t, pts)
+            if pts:
+                pts_all.append((rb, pts))
+                if dist < best:
+                    best = dist
+                    nearest = min(pts, key=lambda pt: pt[8])
+        if best >= q:
+            return None, []
+        if nearest is not None:
+            link = self.link_names.get(nearest[4], str(nearest[4])) if nearest[2] == plant.robot else plant.body_name(nearest[2])
+            self._nearest = f"person body {nearest[1]} to {link}"
+        return max(0.0, float(best)), pts_all
+
+    def _toward_speed(self, plant: "Plant", link_pts: list, held: int | None) -> float:
+        """Fastest speed (m/s) at which any robot point near a person moves toward that person.
+
+        The fingers count as carried by the hand: their own stroke (at most 0.1 m/s, under the grip
+        force limit) is the gripper's business, not a motion of the arm.
+        """
+        if not link_pts:
+            return 0.0
+        nearest: dict[tuple[int, int], tuple] = {}
+        for rb, pts in link_pts:
+            for pt in pts:
+                key = (rb, pt[4])
+                if key not in nearest or pt[8] < nearest[key][8]:
+                    nearest[key] = pt
+        c = plant.client
+        rigid = {FINGER_JOINTS[0]: HAND_LINK, FINGER_JOINTS[1]: HAND_LINK}
+        links = sorted({rigid.get(k[1], k[1]) for k in nearest if k[0] == plant.robot and k[1] >= 0})
+        states = dict(zip(links, p.getLinkStates(plant.robot, links, computeLinkVelocity=1, physicsClientId=c))) if links else {}
+        rows = []
+        for (rb, link), pt in nearest.items():
+            if rb == plant.robot:
+                if link < 0:
+                    continue
+                st = states[rigid.get(link, link)]
+                com, v, w = st[0], st[6], st[7]
+            else:
+                com = p.getBasePositionAndOrientation(rb, physicsClientId=c)[0]
+                v, w = p.getBaseVelocity(rb, physicsClientId=c)
+            rows.append((*com, *v, *w, *pt[6], *pt[5], *pt[7]))
+        if not rows:
+            return 0.0
+        a = np.array(rows)
+        com, v, w, on_robot, on_human, normal = a[:, 0:3], a[:, 3:6], a[:, 6:9], a[:, 9:12], a[:, 12:15], a[:, 15:18]
+        n = on_human - on_robot
+        nn = np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.where(nn > 1e-6, n / np.maximum(nn, 1e-12), normal)
+        vp = v + np.cross(w, on_robot - com)
+        return float(max(0.0, np.max(np.sum(vp * n, axis=1))))
+
+    # -- rules -----------------------------------------------------------------------------------
+    def _force_rules(self, fn: float) -> None:
+        lim = self.limits
+        imp = self.plant.arm.impedance
+        t = self.plant.sim_time
+        if fn > lim.estop_force_n:
+            self.latch("force", fn, lim.estop_force_n, "filtered wrist force, held object's weight removed")
+        if fn > lim.compliance_force_n:
+            if not imp.active:
+                imp.active = True
+                self._comp_since = t
+                self._event("compliance", "force", fn, lim.compliance_force_n,
+                            f"yielding along the push ({lim.impedance}, "
+                            f"K {imp.k.min():.0f}..{imp.k.max():.0f} N/m)")
+        elif imp.active and fn < RELEASE_FRACTION * lim.compliance_force_n and t - self._comp_since >= MIN_YIELD_S:
+            imp.active = False
+            self._event("compliance_end", "force", fn, RELEASE_FRACTION * lim.compliance_force_n,
+                        f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm")
+
+    def _handover_state(self, d: float | None, speed: float) -> bool:
+        """Is the distance e-stop suspended by the handover exception at this step?"""
+        if self.handover_hold:
+            self._handover_latch = True
+        elif self._handover_latch and (d is None or d >= self.limits.estop_distance_m):
+            self._handover_latch = False
+        if not (self.handover_hold or self._handover_latch):
+            return False
+        return speed < HOLD_STILL_MPS or self.plant.arm.impedance.active
+
+    def _allowed_contacts(self, plant: "Plant", held: int | None, exempt: bool) -> set[int]:
+        objs = set(self.grasp_targets)
+        if held is not None:
+            objs.add(held)
+        allowed = set(objs)
+        humans = set(plant.human_body_ids)
+        for b in objs:
+            for pt in p.getContactPoints(bodyA=b, physicsClientId=plant.client):
+                if pt[2] != plant.robot and pt[2] not in humans:
+                    allowed.add(pt[2])  # the surface it rests on
+        if exempt:
+            allowed |= humans
+        return allowed
+
+    def _collision_rules(self, plant: "Plant", held: int | None, exempt: bool) -> None:
+        pts = p.getContactPoints(bodyA=plant.robot, physicsClientId=plant.client)
+        if not pts or self.estop is not None:
             return
-        arm.speed_cap_mps = self.limits.max_tcp_speed_mps
-        if force > self.limits.estop_force_n:
-            self.latch("force", force, self.limits.estop_force_n, "filtered wrist force")
+        allowed = None
+        hits: dict[tuple[int, int], float] = {}
+        for pt in pts:
+            body = pt[2]
+            if body == plant.robot or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
+                continue
+            if allowed is None:
+                allowed = self._allowed_contacts(plant, held, exempt)
+            if body in allowed:
+                continue
+            hits[(pt[3], body)] = hits.get((pt[3], body), 0.0) + float(pt[9])
+        if hits:
+            (link, body), force = max(hits.items(), key=lambda kv: kv[1])
+            other = "person" if body in plant.human_body_ids else plant.body_name(body)
+            name = self.link_names.get(link, str(link))
+            self._estop_body = body
+            self.latch("collision", force, 0.0, f"{name} touched {other} (body {body}), normal force {force:.1f} N")
+
+    def _protective_accounting(self, d: float | None, limit: float, cap: float, dt: float) -> None:
+        arm = self.plant.arm
+        holding = self.handover_hold
+        for_person = d is not None and (limit <= 0.0 or cap < STANDSTILL_MPS)
+        stopped = self.estop is None and not holding and (for_person or arm.impedance.active)
+        if stopped:
+            if not self.protective_stop:
+                cause = "force" if arm.impedance.active and not for_person else "human_distance"
+                value = self.force_n if cause == "force" else (d if d is not None else 0.0)
+                lim = self.limits.compliance_force_n if cause == "force" else self.limits.protective_stop_distance_m
+                self._event("protective_stop", cause, value, lim, self._nearest if cause == "human_distance" else "")
+            self.protective_stop_time_s += dt
+            self.stop_run_s += dt
+        elif self.protective_stop:
+            self._event("resume", "human_distance", d if d is not None else self.query_distance_m,
+                        self.limits.protective_stop_distance_m, f"stopped {self.stop_run_s:.2f} s")
+            self.stop_run_s = 0.0
+        self.protective_stop = stopped
+
+    # -- grasp targets and reset -----------------------------------------------------------------
+    def set_grasp_targets(self, names: Iterable[str]) -> None:
+        """The objects the active motion intends to touch (by scene name)."""
+        bodies = {self.plant.objects[n].body for n in names if n in self.plant.objects}
+        if bodies:
+            self.grasp_targets = bodies
+
+    def cause_present(self) -> str | None:
+        """Why the latched stop cannot be reset yet, or None when its cause is gone."""
+        ev = self.estop
+        if ev is None:
+            return None
+        lim = self.limits
+        if ev.cause == "force":
+            if self.force_n >= lim.compliance_force_n or self.plant.arm.impedance.active:
+                return f"wrist force {self.force_n:.1f} N (must fall below {lim.compliance_force_n:.0f} N)"
+        elif ev.cause == "human_distance":
+            d = self.human_distance_m
+            if d is not None and d < lim.protective_stop_distance_m:
+                return f"person at {d:.3f} m (must be beyond {lim.protective_stop_distance_m:.2f} m)"
+        elif ev.cause == "collision":
+            b = self._estop_body
+            if b is not None and p.getContactPoints(bodyA=self.plant.robot, bodyB=b, physicsClientId=self.plant.client):
+                return f"still touching {self.plant.body_name(b)} (body {b})"
+        return None
+
+    def reset(self) -> bool:
+        """Clear the latched stop if its cause is gone; True when no stop is latched afterwards."""
+        if self.estop is None:
+            return True
+        why = self.cause_present()
+        if why is not None:
+            return False
+        ev = self.estop
+        self.estop = None
+        self._estop_body = None
+        self.estop_resets += 1
+        self._event("reset", ev.cause, ev.value, ev.limit, f"cleared the stop of t={ev.sim_time_s:.3f} s")
+        self.plant.arm.release_halt()
+        return True
 
     def report(self) -> dict:
         return {
@@ -96,5 +532,10 @@ class SafetyMonitor:
             "events": [e.to_dict() for e in self.events],
             "max_tcp_speed_mps": round(self.max_tcp_speed_mps, 4),
             "peak_force_n": round(self.peak_force_n, 3),
-            "min_human_distance_m": self.min_human_distance_m,
+            "min_human_distance_m": None if self.min_human_distance_m is None else round(self.min_human_distance_m, 4),
+            "separation": self.limits.separation,
+            "protective_stop_time_s": round(self.protective_stop_time_s, 4),
+            "speed_violation_steps": self.speed_violation_steps,
+            "link_speed_violation_steps": self.link_speed_violation_steps,
+            "estop_resets": self.estop_resets,
         }
