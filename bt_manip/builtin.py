@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from . import criteria
+from .conditions import check, human_clear, object_in_gripper
 from .control import composites as comp
 from .control import decorators as deco
-from .control import logic
+from .control import for_each, guard, logic, subtree
+from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
 from .skills import approach, close_gripper, detect_object, lift, open_gripper, plan_grasp, retreat
 
@@ -19,9 +21,19 @@ def register_builtins(reg: Registry) -> None:
     reg.register("retry", deco.RetrySpec, deco.make_retry)
     reg.register("timeout", deco.TimeoutSpec, deco.make_timeout)
     reg.register("inverter", deco.InverterSpec, deco.make_inverter)
+    reg.register("repeat", deco.RepeatSpec, deco.make_repeat)
+    reg.register("force_success", deco.ForceSuccessSpec, deco.make_force_success)
+    reg.register("force_failure", deco.ForceFailureSpec, deco.make_force_failure)
+    reg.register("guard", guard.GuardSpec, guard.make_guard)
+    reg.register("for_each", for_each.ForEachSpec, for_each.make_for_each)
+    reg.register("subtree", SubtreeUseSpec, subtree.make_subtree)
     reg.register("success", logic.SuccessSpec, logic.Success)
     reg.register("failure", logic.FailureSpec, logic.Failure)
     reg.register("running", logic.RunningSpec, logic.Running)
+    # conditions
+    reg.register("object_in_gripper", object_in_gripper.ObjectInGripperSpec, object_in_gripper.ObjectInGripper)
+    reg.register("human_clear", human_clear.HumanClearSpec, human_clear.HumanClear)
+    reg.register("check", check.CheckSpec, check.Check)
     # skills
     reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
     reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)

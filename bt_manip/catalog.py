@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+import re
 import typing
 from typing import Any
 
@@ -11,6 +13,32 @@ from .registry import NodeType, Registry
 
 _UNITS = {"_m": "m", "_mps": "m/s", "_mps2": "m/s^2", "_n": "N", "_nm": "N m", "_s": "s", "_rad": "rad",
           "_radps": "rad/s", "_kg": "kg", "_hz": "Hz", "_npm": "N/m"}
+
+
+#: Statuses that docstrings name in double backticks; not failure reasons.
+_STATUSES = {"SUCCESS", "FAILURE", "RUNNING", "INVALID"}
+_REASON_IN_DOC = re.compile(r"``([A-Z][A-Z0-9_]{2,})``")
+#: Reasons the framework itself produces (the Safety wrapper, timeouts, failure leaves).
+FRAMEWORK_REASONS = {"ESTOP", "TIMEOUT", "FAILURE"}
+
+
+def doc_reasons(doc: str) -> list[str]:
+    """Failure reason codes a kind's docstring names (``NO_CONTACT``), in order, without statuses."""
+    out = []
+    for m in _REASON_IN_DOC.finditer(doc or ""):
+        r = m.group(1)
+        if r not in _STATUSES and r not in out:
+            out.append(r)
+    return out
+
+
+def known_reasons(registry: Registry) -> set[str]:
+    """Every reason code that some registered kind documents, plus the framework's own."""
+    out = set(FRAMEWORK_REASONS)
+    for nt in registry.nodes():
+        out.update(doc_reasons(nt.doc))
+        out.update(doc_reasons(nt.spec.__doc__ or ""))
+    return out
 
 
 def unit_of(field_name: str) -> str | None:
@@ -42,7 +70,11 @@ def describe_kind(nt: NodeType) -> dict:
     fields = []
     bb = nt.spec.bb_fields()
     for fname, info in nt.spec.model_fields.items():
-        if fname in ("children", "child"):
+        if fname in nt.spec.node_fields:
+            many = typing.get_origin(info.annotation) in (tuple, list)
+            fields.append({"name": fname, "type": "list of nodes" if many else "node", "unit": None,
+                           "required": info.is_required(), "default": None, "blackboard": None,
+                           "description": info.description or ""})
             continue
         default = info.default if info.default is not PydanticUndefined else None
         if info.default_factory is not None:
@@ -63,14 +95,21 @@ def describe_kind(nt: NodeType) -> dict:
         "source": nt.source,
         "reads": [f for f, a in bb.items() if a == "read"],
         "writes": [f for f, a in bb.items() if a == "write"],
+        "reasons": doc_reasons(nt.doc),
         "fields": fields,
         "doc": nt.doc,
+        "summary": inspect.cleandoc(nt.spec.__doc__ or "").split("\n\n")[0].replace("\n", " "),
     }
 
 
-def catalog(registry: Registry) -> dict:
+def catalog(registry: Registry, subtrees: dict[str, dict] | None = None) -> dict:
+    """Every node kind (``nodes``), the task's subtrees when given (``subtrees``), and ``criteria``."""
     return {
-        "nodes": [describe_kind(nt) for nt in registry.nodes()],
+        "nodes": [describe_kind(nt) for nt in registry.nodes() if nt.spec.written],
+        "subtrees": [
+            {**info, "params": [dict(name=p, **pi) for p, pi in info["params"].items()]}
+            for info in (subtrees or {}).values()
+        ],
         "criteria": [
             {"kind": ct.kind, "doc": ct.doc, "source": ct.source,
              "fields": [{"name": f, "type": _type_name(i.annotation), "unit": unit_of(f),
@@ -83,11 +122,14 @@ def catalog(registry: Registry) -> dict:
 
 
 def format_catalog(cat: dict) -> str:
+    """The plain-text listing of ``bt skills``."""
     out = []
     for n in cat["nodes"]:
         tag = f"{n['category']}{', motion (Safety-wrapped)' if n['motion'] else ''}"
         src = "" if n["source"] == "builtin" else f", from {n['source']}"
         out.append(f"{n['kind']}  [{tag}{src}]")
+        if n.get("summary") and n["summary"] not in (n["doc"] or ""):
+            out.append(f"    {n['summary']}")
         for line in (n["doc"] or "").splitlines():
             out.append(f"    {line}".rstrip())
         for f in n["fields"]:
@@ -95,12 +137,28 @@ def format_catalog(cat: dict) -> str:
             req = "required" if f["required"] else f"default {f['default']!r}"
             bb = f" ({f['blackboard']}s the key)" if f["blackboard"] else ""
             out.append(f"    - {f['name']}: {f['type']}{unit}, {req}{bb}. {f['description']}".rstrip())
+        keys = [f"reads {', '.join(n['reads'])}" if n["reads"] else "", f"writes {', '.join(n['writes'])}" if n["writes"] else ""]
+        if any(keys):
+            out.append(f"    blackboard: {'; '.join(k for k in keys if k)}")
+        if n.get("reasons"):
+            out.append(f"    failure reasons: {', '.join(n['reasons'])}")
         out.append("")
-    out.append("success criteria")
-    for c in cat["criteria"]:
+    if cat.get("subtrees"):
+        out.append("subtrees of the task")
+        for st in cat["subtrees"]:
+            out.append(f"  {st['signature']}  (defined at {st['defined_at']})")
+            if st.get("description"):
+                out.append(f"    {st['description']}")
+            for p in st["params"]:
+                req = f"default {p['default']!r}" if p["has_default"] else "required"
+                out.append(f"    - {p['name']}: {p['type']}, {req}. {p['description']}".rstrip())
+        out.append("")
+    if cat.get("criteria"):
+        out.append("success criteria")
+    for c in cat.get("criteria", []):
         out.append(f"  {c['kind']}: {c['doc'].splitlines()[0] if c['doc'] else ''}")
         for f in c["fields"]:
             unit = f" [{f['unit']}]" if f["unit"] else ""
             req = "required" if f["required"] else f"default {f['default']!r}"
             out.append(f"    - {f['name']}: {f['type']}{unit}, {req}. {f['description']}".rstrip())
-    return "\n".join(out)
+    return "\n".join(out).rstrip() + "\n"

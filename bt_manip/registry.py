@@ -64,6 +64,13 @@ class Registry:
         #: Where registrations come from right now ('builtin' or a plugin file); set by loaders.
         self.current_source = "builtin"
 
+    def copy(self) -> "Registry":
+        """A new registry with the same entries (plugins of one task do not leak into another)."""
+        out = Registry()
+        out._nodes = dict(self._nodes)
+        out._criteria = dict(self._criteria)
+        return out
+
     # -- nodes -----------------------------------------------------------------------------
     def register(
         self,

@@ -30,21 +30,36 @@ def status_tree(root: py_trees.behaviour.Behaviour) -> str:
 
 
 def tree_dict(node: py_trees.behaviour.Behaviour) -> dict:
-    """``{name, kind, motion, path, children}`` for a built tree (Safety wrappers included)."""
-    return {
+    """``{name, kind, motion, path, children}`` for a built tree (Safety wrappers included).
+
+    A subtree use has kind ``subtree`` and also ``subtree`` (its name) and ``args``.
+    """
+    out = {
         "name": node.name,
         "kind": getattr(node, "bt_kind", type(node).__name__),
         "motion": bool(getattr(node, "bt_motion", False)),
         "path": getattr(node, "bt_path", None),
-        "children": [tree_dict(c) for c in node.children],
     }
+    if out["kind"] == "subtree":
+        out["subtree"] = getattr(node, "bt_subtree", node.name)
+        out["args"] = dict(getattr(node, "args", {}))
+    out["children"] = [tree_dict(c) for c in node.children]
+    return out
+
+
+def _label(n: dict) -> str:
+    if n["kind"] == "subtree":
+        args = ", ".join(f"{k}={v}" for k, v in n.get("args", {}).items())
+        name = "" if n["name"] == n["subtree"] else f"{n['name']}: "
+        return f"{name}{n['subtree']}({args}) (subtree)"
+    return n["name"] if n["name"] == n["kind"] else f"{n['name']} ({n['kind']})"
 
 
 def ascii_tree(d: dict) -> str:
     lines: list[str] = []
 
     def visit(n, prefix, last, top):
-        label = n["name"] if n["name"] == n["kind"] else f"{n['name']} ({n['kind']})"
+        label = _label(n)
         if n["motion"]:
             label += " *motion*"
         lines.append(label if top else f"{prefix}{'`-- ' if last else '|-- '}{label}")
@@ -58,14 +73,15 @@ def ascii_tree(d: dict) -> str:
 
 def dot_tree(d: dict) -> str:
     """Graphviz dot source (no graphviz binary needed to produce it)."""
-    shapes = {"sequence": "box", "selector": "diamond", "parallel": "parallelogram", "safety": "octagon"}
+    shapes = {"sequence": "box", "selector": "diamond", "parallel": "parallelogram", "safety": "octagon",
+              "subtree": "folder", "guard": "hexagon"}
     lines = ["digraph bt {", '  rankdir=TB; node [fontname="Helvetica", fontsize=10];']
     counter = [0]
 
     def visit(n) -> str:
         counter[0] += 1
         nid = f"n{counter[0]}"
-        label = n["name"] if n["name"] == n["kind"] else f"{n['name']}\\n({n['kind']})"
+        label = _label(n).replace(" (", "\\n(", 1).replace('"', '\\"')
         shape = shapes.get(n["kind"], "ellipse" if not n["children"] else "box")
         style = ', style=filled, fillcolor="#ffe0b0"' if n["kind"] == "safety" else ""
         style = ', style=filled, fillcolor="#d0e8ff"' if n["motion"] else style

@@ -104,7 +104,7 @@ def test_blackboard_read_before_write(write_task):
             - detect_object: {target: cup, output: "{cup}"}
         """)
     (msg,) = messages(p)
-    assert msg == (f"{p}:5:7: tree.sequence[0].plan_grasp.object: reads blackboard key '{{cup}}' "
+    assert msg == (f"{p}:5:28: tree.sequence[0].plan_grasp.object: reads blackboard key '{{cup}}' "
                    "that no earlier node writes")
 
 

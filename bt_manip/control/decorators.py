@@ -1,4 +1,5 @@
-"""Decorators: ``retry``, ``timeout`` (sim time) and ``inverter``."""
+"""Decorators: ``retry``, ``repeat``, ``timeout`` (sim time), ``inverter``, ``force_success``,
+``force_failure``; py_trees' own classes where py_trees has them."""
 
 from __future__ import annotations
 
@@ -21,22 +22,52 @@ class RetrySpec(DecoratorSpec):
     attempts: int = Field(..., ge=1, le=1000, description="Attempts in all, the first included.")
 
 
+class RepeatSpec(DecoratorSpec):
+    """Run the child ``count`` times in a row, each time it succeeds (py_trees ``Repeat``).
+
+    SUCCESS when the child has succeeded ``count`` times; FAILURE as soon as it fails (with its
+    reason); RUNNING while it runs and between repetitions (one tick per repetition).
+    """
+
+    count: int = Field(..., ge=1, le=100000, description="Successes needed in all.")
+
+
 class TimeoutSpec(DecoratorSpec):
-    """Fail the child if it runs longer than ``duration_s`` of sim time.
+    """Fail the child if it runs longer than ``duration_s`` of active sim time.
 
     SUCCESS/FAILURE as the child, if it finishes in time; FAILURE with reason ``TIMEOUT`` (the child
-    is halted) when ``duration_s`` of sim time have passed; RUNNING otherwise.
+    is halted) when ``duration_s`` have passed; RUNNING otherwise. Time spent in safety protective
+    stops (a person too close) does not count.
     """
 
     duration_s: float = Field(..., gt=0, le=3600, description="Sim-time budget (s).")
 
 
 class InverterSpec(DecoratorSpec):
-    """Swap SUCCESS and FAILURE of the child; RUNNING stays RUNNING."""
+    """Swap SUCCESS and FAILURE of the child; RUNNING stays RUNNING.
+
+    A FAILURE made from a child's SUCCESS has the reason ``INVERTED``.
+    """
+
+
+class ForceSuccessSpec(DecoratorSpec):
+    """SUCCESS when the child succeeds or fails; RUNNING while it runs (py_trees ``FailureIsSuccess``)."""
+
+
+class ForceFailureSpec(DecoratorSpec):
+    """FAILURE when the child succeeds (with ``reason``, default ``FORCED_FAILURE``) or fails (with the
+    child's reason); RUNNING while it runs (py_trees ``SuccessIsFailure``)."""
+
+    reason: str = Field("FORCED_FAILURE", pattern=r"^[A-Z][A-Z0-9_]*$",
+                        description="Failure reason when the child succeeded.")
 
 
 def make_retry(spec: RetrySpec, ctx, child):
     return py_trees.decorators.Retry(ctx.name, child, num_failures=spec.attempts)
+
+
+def make_repeat(spec: RepeatSpec, ctx, child):
+    return py_trees.decorators.Repeat(ctx.name, child, num_success=spec.count)
 
 
 class SimTimeout(py_trees.decorators.Decorator):
@@ -55,11 +86,11 @@ class SimTimeout(py_trees.decorators.Decorator):
 
     def initialise(self) -> None:
         self.reason = None
-        self.finish_s = self.clock.now() + self.duration_s
+        self.finish_s = self.clock.active_now() + self.duration_s
         self.feedback_message = ""
 
     def update(self) -> Status:
-        now = self.clock.now()
+        now = self.clock.active_now()
         if self.decorated.status == Status.RUNNING and now >= self.finish_s:
             self.decorated.stop(Status.INVALID)
             self.reason = "TIMEOUT"
@@ -75,5 +106,50 @@ def make_timeout(spec: TimeoutSpec, ctx, child):
     return SimTimeout(ctx.name, child, spec.duration_s, ctx)
 
 
+class _Reasoned:
+    """Mixin: a decorator that leaves its own reason when it turns a SUCCESS into a FAILURE."""
+
+    forced_reason = "FAILURE"
+    ctx: Any = None
+    reason: str | None = None
+
+    def initialise(self) -> None:
+        self.reason = None
+
+    def update(self) -> Status:
+        status = super().update()  # type: ignore[misc]
+        child = self.decorated  # type: ignore[attr-defined]
+        if status == Status.FAILURE and child.status == Status.SUCCESS:
+            self.reason = self.forced_reason
+            if self.ctx is not None:
+                self.ctx.record_failure(self, self.reason, f"{child.name} succeeded, {self.ctx.kind} made it fail")
+        else:
+            self.reason = None
+        return status
+
+
+class Inverter(_Reasoned, py_trees.decorators.Inverter):
+    """py_trees' Inverter; a FAILURE made from a SUCCESS has the reason ``INVERTED``."""
+
+    forced_reason = "INVERTED"
+
+
+class ForceFailure(_Reasoned, py_trees.decorators.SuccessIsFailure):
+    """py_trees' SuccessIsFailure with a reason code for the forced FAILURE."""
+
+
 def make_inverter(spec: InverterSpec, ctx, child):
-    return py_trees.decorators.Inverter(ctx.name, child)
+    node = Inverter(ctx.name, child)
+    node.ctx = ctx
+    return node
+
+
+def make_force_success(spec: ForceSuccessSpec, ctx, child):
+    return py_trees.decorators.FailureIsSuccess(ctx.name, child)
+
+
+def make_force_failure(spec: ForceFailureSpec, ctx, child):
+    node = ForceFailure(ctx.name, child)
+    node.forced_reason = spec.reason
+    node.ctx = ctx
+    return node

@@ -54,12 +54,20 @@ class NodeSpec(Spec):
 
     #: Node category, set by subclasses: 'composite' (children), 'decorator' (child), 'leaf'.
     category: ClassVar[str] = "leaf"
+    #: Fields that hold child nodes, in tick order; the loader parses them as nodes.
+    node_fields: ClassVar[tuple[str, ...]] = ()
+    #: False for kinds the loader makes itself (a subtree use); they cannot be written in a task.
+    written: ClassVar[bool] = True
 
     name: str | None = Field(None, description="Display name in tree views and logs.")
 
     _src: SourcePos | None = PrivateAttr(None)
     _path: str = PrivateAttr("")
     _kind: str = PrivateAttr("")
+    #: Field name -> blackboard key after key scoping (set by the loader for subtree bodies).
+    _keys: dict = PrivateAttr(default_factory=dict)
+    #: Where the loader found the node: (Src, document path of its body, path in the tree).
+    _loc: Any = PrivateAttr(None)
 
     # -- position and identity, set by the loader ------------------------------------------
     @property
@@ -90,13 +98,29 @@ class NodeSpec(Spec):
         return out
 
     def bb_reads(self) -> dict[str, str]:
-        """Field name -> blackboard key read by this node (unset optional fields skipped)."""
-        return {f: bb_key(getattr(self, f)) for f, a in self.bb_fields().items()
-                if a == "read" and getattr(self, f) is not None}
+        """Field name -> blackboard key read by this node (unset optional fields skipped).
+
+        Keys are scoped: inside a subtree use, ``"{est}"`` becomes ``"pick@1/est"`` unless the
+        value came in through a parameter (then it is the caller's key).
+        """
+        return self._bb("read")
 
     def bb_writes(self) -> dict[str, str]:
-        return {f: bb_key(getattr(self, f)) for f, a in self.bb_fields().items()
-                if a == "write" and getattr(self, f) is not None}
+        """Field name -> blackboard key written by this node (scoped like :meth:`bb_reads`)."""
+        return self._bb("write")
+
+    def _bb(self, access: str) -> dict[str, str]:
+        out = {}
+        for f, a in self.bb_fields().items():
+            value = getattr(self, f)
+            if a == access and value is not None:
+                out[f] = self._keys.get(f) or bb_key(value)
+        return out
+
+    def scoped(self, keys: dict[str, str]) -> "NodeSpec":
+        """Set the scoped blackboard key of each field (the loader does this)."""
+        self._keys = dict(keys)
+        return self
 
     def cross_check(self, task: Any) -> list[tuple[str, str]]:
         """Checks against the whole task (scene objects, safety limits) before the first tick.
@@ -106,11 +130,15 @@ class NodeSpec(Spec):
         return []
 
     def children_specs(self) -> tuple["NodeSpec", ...]:
-        if "children" in type(self).model_fields:
-            return tuple(self.children)  # type: ignore[attr-defined]
-        if "child" in type(self).model_fields:
-            return (self.child,)  # type: ignore[attr-defined]
-        return ()
+        """Child nodes in tick order (the values of :attr:`node_fields`)."""
+        out: list[NodeSpec] = []
+        for fname in self.node_fields:
+            value = getattr(self, fname)
+            if isinstance(value, (tuple, list)):
+                out.extend(value)
+            elif value is not None:
+                out.append(value)
+        return tuple(out)
 
     def walk(self) -> Iterator["NodeSpec"]:
         """Depth-first, in tick order."""
@@ -121,9 +149,11 @@ class NodeSpec(Spec):
 
 class CompositeSpec(NodeSpec):
     category: ClassVar[str] = "composite"
+    node_fields: ClassVar[tuple[str, ...]] = ("children",)
     children: tuple[NodeSpec, ...] = Field(..., min_length=1, description="Child nodes, in order.")
 
 
 class DecoratorSpec(NodeSpec):
     category: ClassVar[str] = "decorator"
+    node_fields: ClassVar[tuple[str, ...]] = ("child",)
     child: NodeSpec = Field(..., description="The decorated node.")

@@ -5,197 +5,501 @@ Node syntax (every node is a one-key mapping ``{kind: body}``):
 * leaf:      ``close_gripper: {max_force_n: 20}`` (an empty body may be ``{}``, nothing, or the
   bare kind as a list item: ``- open_gripper``);
 * composite: ``sequence: [child, child]`` or ``sequence: {memory: false, children: [...]}``;
-* decorator: ``retry: {attempts: 3, child: {approach: {...}}}``.
+* decorator: ``retry: {attempts: 3, child: {approach: {...}}}``;
+* subtree use: ``pick: {object: cup}`` where ``pick`` is defined under ``subtrees:`` (here or in an
+  included file, see :mod:`bt_manip.spec.subtrees`).
+
+The loader reads everything in one pass and reports every problem it finds: a broken child does
+not hide its parent's own field errors, and the blackboard and cross-node checks run over the parts
+that parsed.
 """
 
 from __future__ import annotations
 
+import re
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pydantic
 
-from ..errors import Diagnostic, TaskError, did_you_mean, format_path
-from ..registry import Registry, default_registry
+from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
+from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import NodeSpec
-from .task import CriterionUse, TaskHeader, TaskSpec
+from .base import BB_REF_PATTERN, NodeSpec, bb_key
+from .source import Origin, Src, UseSite
+from .subtrees import (
+    USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
+)
+from .task import CriterionUse, LibraryHeader, TaskHeader, TaskSpec
 from .validate import diagnostics_from, validate
+
+_KEY = re.compile(BB_REF_PATTERN)
 
 
 @dataclass
 class TaskCheck:
-    """What cross-checks may look at: the safety limits and the scene's object names."""
+    """What cross-checks may look at: the safety limits, the scene, and the blackboard."""
 
     safety: SafetySpec
     scene_objects: set[str] | None  # None when the task has no scene
     scene: Any = None
+    #: Initial blackboard values (the task's ``blackboard:``), by key.
+    initial: dict[str, Any] = field(default_factory=dict)
+    #: Blackboard key -> kinds of the nodes that write it.
+    writers: dict[str, list[str]] = field(default_factory=dict)
+    #: Failure reason codes that some node of the task can produce.
+    reasons: set[str] = field(default_factory=set)
+    registry: Registry | None = None
 
 
-@dataclass
+class Broken(NodeSpec):
+    """Stands in for a node that did not parse, so that its parent and the checks still run.
+
+    It remembers the blackboard keys the node would have written, so that later readers are not
+    reported as reading unwritten keys.
+    """
+
+    def bb_writes(self) -> dict[str, str]:
+        return {f"?{i}": k for i, k in enumerate(self._keys.get("writes", ()))}
+
+    def bb_reads(self) -> dict[str, str]:
+        return {}
+
+
+def _is_list_field(model: type[NodeSpec], fname: str) -> bool:
+    ann = model.model_fields[fname].annotation
+    return typing.get_origin(ann) in (tuple, list)
+
+
+def _strip_note(message: str) -> str:
+    return re.sub(r" \((?:from parameter|from the default|in subtree) .*$", "", message)
+
+
 class _Parser:
-    doc: Doc
-    registry: Registry
-    errors: list[Diagnostic] = field(default_factory=list)
+    def __init__(self, registry: Registry, lib: Library, errors: list[Diagnostic]):
+        self.registry = registry
+        self.lib = lib
+        self.errors = errors
+        self.stack: list[str] = []
+        self.uses: dict[str, int] = {}
+        self._seen: set[tuple[str, str]] = set()
 
-    def fail(self, exc: TaskError) -> None:
-        self.errors.extend(exc.diagnostics)
+    # -- diagnostics ---------------------------------------------------------------------------
+    def add(self, d: Diagnostic) -> None:
+        """Record a diagnostic once (a subtree used twice reports a bad body field once)."""
+        key = (str(d.pos), _strip_note(d.message))
+        if key in self._seen:
+            return
+        self._seen.add(key)
+        self.errors.append(d)
 
-    def node(self, data: Any, path: Path_) -> NodeSpec | None:
-        doc = self.doc
+    def add_all(self, ds) -> None:
+        for d in ds:
+            self.add(d)
+
+    def broken(self, src: Src, dpath: Path_, ipath: Path_, pos: SourcePos, body: Any, model=None) -> Broken:
+        """A placeholder that writes the keys the broken node's body names in its write fields."""
+        writes = []
+        if isinstance(body, dict):
+            fields = model.bb_fields() if model is not None else None
+            for k, v in body.items():
+                if isinstance(v, str) and _KEY.match(v) and (fields is None or fields.get(k) == "write"):
+                    writes.append(src.scope_at(tuple(dpath) + (k,)) + bb_key(v))
+        b = Broken().placed("?", pos, format_path(ipath))
+        b._keys = {"writes": tuple(writes)}
+        return b
+
+    # -- nodes ---------------------------------------------------------------------------------
+    def node(self, data: Any, src: Src, dpath: Path_, ipath: Path_) -> NodeSpec:
         if isinstance(data, str):
-            kind, body, body_path = data, None, path + (data,)
-            kind_pos = doc.pos(path)
-        elif isinstance(data, dict):
-            if len(data) != 1:
-                keys = ", ".join(map(str, data)) or "nothing"
-                self.fail(doc.error(path, f"a node is a mapping with exactly one key, its kind (found: {keys})"))
-                return None
+            kind, body = data, None
+            kind_pos = src.pos(dpath)
+        elif isinstance(data, dict) and len(data) == 1:
             kind, body = next(iter(data.items()))
-            body_path = path + (kind,)
-            kind_pos = doc.key_pos(body_path)
+            kind_pos = src.key_pos(tuple(dpath) + (kind,))
+        elif isinstance(data, dict):
+            keys = ", ".join(map(str, data)) or "nothing"
+            self.add(src.diag(dpath, format_path(ipath),
+                              f"a node is a mapping with exactly one key, its kind (found: {keys})"))
+            return self.broken(src, dpath, ipath, src.pos(dpath), None)
         else:
-            self.fail(doc.error(path, f"expected a node such as 'sequence: [...]' (got {type(data).__name__})"))
-            return None
+            self.add(src.diag(dpath, format_path(ipath),
+                              f"expected a node such as 'sequence: [...]' (got {type(data).__name__} {data!r})"))
+            return self.broken(src, dpath, ipath, src.pos(dpath), None)
+        bd, bi = tuple(dpath) + (kind,), tuple(ipath) + (kind,)
+        if kind in self.lib.subtrees:
+            return self.use(kind, body, src, bd, bi, kind_pos)
         nt = self.registry.get(kind)
-        if nt is None:
-            hint = did_you_mean(kind, self.registry.kinds())
-            self.fail(TaskError.at(kind_pos, format_path(body_path), f"unknown node kind '{kind}'{hint}"))
-            return None
+        if nt is None or not nt.spec.written:
+            written = [k for k in self.registry.kinds() if self.registry.get(k).spec.written]
+            hint = did_you_mean(kind, written + list(self.lib.subtrees))
+            extra = ("; subtrees are used by their name, e.g. 'pick: {object: cup}'" if nt is not None else "")
+            self.add(Diagnostic(kind_pos, format_path(bi), f"unknown node kind '{kind}'{hint}{extra}"
+                                + src.note(bd)))
+            return self.broken(src, bd, bi, kind_pos, body)
         model = nt.spec
         cat = nt.category
         if body is None:
             body = {}
-        if cat == "composite" and isinstance(body, list):
+        list_form = cat == "composite" and isinstance(body, list) and model.node_fields == ("children",)
+        if list_form:
             body = {"children": body}
-            list_form = True
-        else:
-            list_form = False
         if not isinstance(body, dict):
             what = "a list of children or a mapping" if cat == "composite" else "a mapping of its fields"
-            self.fail(doc.error(body_path, f"'{kind}' takes {what} (got {body!r})"))
-            return None
+            self.add(src.diag(bd, format_path(bi), f"'{kind}' takes {what} (got {body!r})"))
+            return self.broken(src, bd, bi, kind_pos, None)
         values = dict(body)
-        ok = True
-        if cat == "composite" and "children" in values:
-            kids = values["children"]
-            if not isinstance(kids, list):
-                self.fail(doc.error(body_path + ("children",), "children must be a list of nodes"))
-                return None
-            base = body_path if list_form else body_path + ("children",)
-            parsed = [self.node(c, base + (i,)) for i, c in enumerate(kids)]
-            ok = all(p is not None for p in parsed)
-            values["children"] = tuple(p for p in parsed if p is not None)
-            if not kids:
-                self.fail(doc.error(base, f"'{kind}' needs at least one child"))
-                return None
-        if cat == "decorator" and "child" in values:
-            child = self.node(values["child"], body_path + ("child",))
-            ok = ok and child is not None
-            values["child"] = child
-        if not ok:
-            return None
+        for fname in model.node_fields:
+            if fname not in values:
+                continue
+            fd = bd if list_form else bd + (fname,)
+            fi = bi if list_form else bi + (fname,)
+            raw = values[fname]
+            if _is_list_field(model, fname):
+                if not isinstance(raw, list):
+                    self.add(src.diag(fd, format_path(fi), f"'{fname}' must be a list of nodes"))
+                    return self.broken(src, bd, bi, kind_pos, body, model)
+                if not raw:
+                    self.add(src.diag(fd, format_path(fi), f"'{kind}' needs at least one child"))
+                    return self.broken(src, bd, bi, kind_pos, body, model)
+                values[fname] = tuple(self.node(c, src, fd + (i,), fi + (i,)) for i, c in enumerate(raw))
+            else:
+                values[fname] = self.node(raw, src, fd, fi)
         try:
             spec = model.model_validate(values)
         except pydantic.ValidationError as exc:
-            raw = dict(body)
-            if list_form:
-                raw = {"children": body["children"]}
-            diags = diagnostics_from(exc, raw, doc, body_path, model)
-            if list_form:  # positions of list-form children have no 'children' segment
+            diags = diagnostics_from(exc, body, src, bd, model, bi)
+            if list_form:  # list-form children have no 'children' segment in the file
                 diags = [Diagnostic(d.pos, d.path.replace(f"{kind}.children", kind), d.message) for d in diags]
-            self.errors.extend(diags)
-            return None
-        return spec.placed(kind, kind_pos, format_path(body_path))
+            self.add_all(diags)
+            return self.broken(src, bd, bi, kind_pos, body, model)
+        keys = {}
+        for fname in model.bb_fields():
+            value = getattr(spec, fname)
+            if isinstance(value, str):
+                keys[fname] = src.scope_at(bd + (fname,)) + bb_key(value)
+        spec.scoped(keys)
+        spec._loc = (src, bd, bi)
+        return spec.placed(kind, kind_pos, format_path(bi))
 
-    def criterion(self, data: Any, path: Path_) -> CriterionUse | None:
-        doc = self.doc
+    def use(self, name: str, body: Any, src: Src, bd: Path_, bi: Path_, kind_pos: SourcePos) -> NodeSpec:
+        """Expand one use of subtree ``name``: check its arguments, substitute, parse the body."""
+        d = self.lib.subtrees[name]
+        if not d.ok:  # the definition's own errors are reported already
+            return self.broken(src, bd, bi, kind_pos, None)
+        if name in self.stack:
+            chain = " -> ".join(self.stack[self.stack.index(name):] + [name])
+            self.add(Diagnostic(kind_pos, format_path(bi), f"subtree '{name}' uses itself ({chain}); "
+                                "a subtree cannot contain itself" + src.note(bd)))
+            return self.broken(src, bd, bi, kind_pos, None)
+        if body is None:
+            body = {}
+        if not isinstance(body, dict):
+            self.add(src.diag(bd, format_path(bi), f"a use of subtree '{name}' takes a mapping of its parameters, "
+                                                   f"e.g. {d.signature()} (got {body!r})"))
+            return self.broken(src, bd, bi, kind_pos, None)
+        n_errors = len(self.errors)
+        bindings: dict[str, Binding] = {}
+        for k, v in body.items():
+            apath = bd + (k,)
+            if k in USE_KEYS:
+                if not isinstance(v, str):
+                    self.add(src.diag(apath, format_path(bi + (k,)), f"expected a string (got {v!r})"))
+                continue
+            p = d.params.get(k)
+            if p is None:
+                names = ", ".join(d.params) or "none"
+                self.add(src.diag(apath, format_path(bi + (k,)), f"unknown parameter '{k}' of subtree '{name}'"
+                                  f"{did_you_mean(str(k), d.params)}; parameters: {names} (defined at {d.pos})",
+                                  at_key=True))
+                continue
+            bad = type_error(p.type, v)
+            if bad is not None and not (v is None and p.has_default and p.default is None):
+                self.add(src.diag(apath, format_path(bi + (k,)),
+                                  f"parameter '{k}' of subtree '{name}' is {p.type}: {bad} (declared at {p.pos})"))
+                continue
+            bindings[k] = Binding(v, Origin(src, apath, k, src.scope_at(apath), "argument"))
+        for p in d.params.values():
+            if not p.has_default and p.name not in body:
+                self.add(Diagnostic(kind_pos, format_path(bi), f"missing required parameter '{p.name}' ({p.type}) "
+                                    f"of subtree '{name}'; declared at {p.pos}" + src.note(bd)))
+        if len(self.errors) > n_errors:
+            return self.broken(src, bd, bi, kind_pos, body)
+        self.uses[name] = self.uses.get(name, 0) + 1
+        scope = f"{src.scope}{name}@{self.uses[name]}/"
+        for p in d.params.values():
+            if p.name not in bindings:
+                dsrc = Src(d.doc, scope)
+                bindings[p.name] = Binding(p.default, Origin(dsrc, p.default_path, p.name, scope, "default"))
+        body_src = Src(d.doc, scope, {}, UseSite(name, kind_pos, format_path(bi)))
+        errs: list[Diagnostic] = []
+        tree = substitute(d.tree_data(), d.tree_path, bindings, body_src, body_src.subst, errs, name)
+        self.add_all(errs)
+        self.stack.append(name)
+        try:
+            child = self.node(tree, body_src, d.tree_path, bi)
+        finally:
+            self.stack.pop()
+        args = {k: v for k, v in body.items() if k not in USE_KEYS}
+        spec = SubtreeUseSpec(child=child, subtree=name, args=args, name=body.get("name") or name)
+        spec._loc = (src, bd, bi)
+        return spec.placed("subtree", kind_pos, format_path(bi))
+
+    # -- success criteria ------------------------------------------------------------------------
+    def criterion(self, data: Any, doc: Doc, path: Path_) -> CriterionUse | None:
         if not isinstance(data, dict) or len(data) != 1:
-            self.fail(doc.error(path, "a success criterion is a one-key mapping such as "
-                                      "'object_lifted: {object: cup, min_height_m: 0.1}'"))
+            self.add(doc.error(path, "a success criterion is a one-key mapping such as "
+                                     "'object_lifted: {object: cup, min_height_m: 0.1}'").diagnostics[0])
             return None
         kind, body = next(iter(data.items()))
         ct = self.registry.criterion(kind)
         if ct is None:
             hint = did_you_mean(kind, [c.kind for c in self.registry.criteria()])
-            self.fail(TaskError.at(doc.key_pos(path + (kind,)), format_path(path + (kind,)),
-                                   f"unknown success criterion '{kind}'{hint}"))
+            self.add(Diagnostic(doc.key_pos(path + (kind,)), format_path(path + (kind,)),
+                                f"unknown success criterion '{kind}'{hint}"))
             return None
         try:
             spec = validate(ct.spec, body if body is not None else {}, doc, path + (kind,))
         except TaskError as exc:
-            self.fail(exc)
+            self.add_all(exc.diagnostics)
             return None
         return CriterionUse(kind=kind, spec=spec, src=doc.key_pos(path + (kind,)), path=format_path(path + (kind,)))
 
 
-def _check_blackboard(tree: NodeSpec, initial: set[str], doc: Doc, errors: list[Diagnostic]) -> None:
+# -- checks over the whole tree ----------------------------------------------------------------------
+def _field_diag(node: NodeSpec, fname: str, message: str) -> Diagnostic:
+    loc = node._loc
+    if loc is None:
+        return Diagnostic(node.src, f"{node.path}.{fname}", message)
+    src, bd, _ = loc
+    path = tuple(bd) + (fname,)
+    return Diagnostic(src.pos(path), f"{node.path}.{fname}", message + src.note(path))
+
+
+def _show_key(node: NodeSpec, fname: str, key: str) -> str:
+    written = getattr(node, fname, None)
+    shown = f"'{written}'" if isinstance(written, str) else f"'{{{key}}}'"
+    if "/" in key:
+        shown += f" (the key of this subtree use: {key})"
+    return shown
+
+
+def check_blackboard(tree: NodeSpec, initial: set[str]) -> list[Diagnostic]:
     """Every key a node reads must be written by an earlier node (depth-first, tick order)."""
+    out = []
     written = set(initial)
     for node in tree.walk():
         for fname, key in node.bb_reads().items():
             if key not in written:
-                hint = did_you_mean(key, written)
-                errors.append(Diagnostic(node.src, f"{node.path}.{fname}",
-                                         f"reads blackboard key '{{{key}}}' that no earlier node writes{hint}"))
+                scope = key.rsplit("/", 1)[0] + "/" if "/" in key else ""
+                local = [k[len(scope):] for k in written if k.startswith(scope) and "/" not in k[len(scope):]]
+                hint = did_you_mean(key[len(scope):], local)
+                out.append(_field_diag(node, fname, f"reads blackboard key {_show_key(node, fname, key)} that no "
+                                                    f"earlier node writes{hint}"))
         written.update(node.bb_writes().values())
+    return out
+
+
+def _writers(tree: NodeSpec) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for node in tree.walk():
+        for key in node.bb_writes().values():
+            out.setdefault(key, []).append(node.kind)
+    return out
+
+
+def _task_reasons(tree: NodeSpec, registry: Registry) -> set[str]:
+    from ..catalog import known_reasons
+
+    out = known_reasons(registry)
+    for node in tree.walk():
+        r = getattr(node, "reason", None)
+        if isinstance(r, str):
+            out.add(r)
+    return out
+
+
+# -- entry points ------------------------------------------------------------------------------------
+def _header(data: dict, doc: Doc, errors: list[Diagnostic]) -> TaskHeader:
+    """The header, validated; on errors, the valid parts (defaults for the rest) so checks go on."""
+    try:
+        return TaskHeader.model_validate(data)
+    except pydantic.ValidationError as exc:
+        errors.extend(diagnostics_from(exc, data, doc, (), TaskHeader))
+        bad = {e["loc"][0] for e in exc.errors() if e["loc"]}
+        good = {k: v for k, v in data.items() if k in TaskHeader.model_fields and k not in bad}
+        return TaskHeader.model_construct(**good)
+
+
+def _registry_for(registry: Registry | None) -> Registry:
+    if registry is not None:
+        return registry.copy()
+    from ..plugins import base_registry
+
+    return base_registry()
 
 
 def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
-    """Load and validate a task file. Raises :class:`TaskError` listing every problem found."""
+    """Load and validate a task file. Raises :class:`TaskError` listing every problem found.
+
+    ``registry`` defaults to the built-in kinds plus installed entry-point plugins; the task's own
+    plugin files are added to a copy of it.
+    """
     path = Path(path)
-    registry = registry or default_registry()
     doc = load(path)
     data = doc.data
     if not isinstance(data, dict):
         raise doc.error((), "the top level of a task file must be a mapping with keys 'task', 'tree', ...")
-    header = validate(TaskHeader, data, doc)
-    p = _Parser(doc, registry)
+    if "task" not in data and "tree" not in data and "subtrees" in data:
+        raise doc.error((), "this file holds subtrees but no 'task' and 'tree': it is a library for "
+                            "'include:', not a task (bt validate checks it as a library)")
+    errors: list[Diagnostic] = []
+    header = _header(data, doc, errors)
+    registry = _registry_for(registry)
+
+    from ..plugins import load_task_plugins
+
+    plugins, perrs = load_task_plugins(registry, list(getattr(header, "plugins", []) or []), path,
+                                       lambda i: doc.pos(("plugins", i)))
+    errors.extend(perrs)
+
+    lib = Library(files=[str(path)])
+    taken = set(registry.kinds())
+    collect_includes(doc, data, path, [path], taken, lib, errors, {path.resolve()})
+    parse_defs(doc, data, taken, lib, errors)
+
     safety = SafetySpec()
-    try:
-        safety = validate(SafetySpec, header.safety, doc, ("safety",))
-    except TaskError as exc:
-        p.fail(exc)
+    if isinstance(data.get("safety", {}), dict):
+        try:
+            safety = validate(SafetySpec, data.get("safety") or {}, doc, ("safety",))
+        except TaskError as exc:
+            errors.extend(exc.diagnostics)
     scene_path = None
     scene = None
-    if header.scene is not None:
+    if isinstance(getattr(header, "scene", None), str):
         scene_path = (path.parent / header.scene).resolve()
-        if not scene_path.exists():
-            p.fail(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})"))
+        if not scene_path.is_file():
+            errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})").diagnostics[0])
         else:
             from ..plant.scene import load_scene
 
             try:
                 scene = load_scene(scene_path)
             except TaskError as exc:
-                p.fail(exc)
-    tree = p.node(header.tree, ("tree",))
-    criteria = [p.criterion(c, ("success", i)) for i, c in enumerate(header.success)]
+                errors.extend(exc.diagnostics)
+
+    p = _Parser(registry, lib, errors)
+    tree = None
+    if "tree" in data:
+        root = Src(doc)
+        errs: list[Diagnostic] = []
+        raw_tree = substitute(data["tree"], ("tree",), None, root, {}, errs, "")
+        p.add_all(errs)
+        tree = p.node(raw_tree, root, ("tree",), ("tree",))
+    success = data.get("success") if isinstance(data.get("success"), list) else []
+    criteria = [p.criterion(c, doc, ("success", i)) for i, c in enumerate(success)]
+    initial = dict(getattr(header, "blackboard", {}) or {})
     if tree is not None:
-        _check_blackboard(tree, set(header.blackboard), doc, p.errors)
-        check = TaskCheck(safety, {o.name for o in scene.spec.objects} if scene else None, scene)
+        p.add_all(check_blackboard(tree, set(initial)))
+        check = TaskCheck(safety, {o.name for o in scene.spec.objects} if scene else None, scene,
+                          initial, _writers(tree), _task_reasons(tree, registry), registry)
         for node in tree.walk():
+            if isinstance(node, Broken):
+                continue
             for fname, message in node.cross_check(check):
-                p.errors.append(Diagnostic(node.src, f"{node.path}.{fname}", message))
+                p.add(_field_diag(node, fname, message))
     if scene is not None:
         names = {o.name for o in scene.spec.objects}
         for c in criteria:
             obj = getattr(c.spec, "object", None) if c else None
             if isinstance(obj, str) and obj not in names:
-                p.errors.append(Diagnostic(c.src, f"{c.path}.object",
-                                           f"no object '{obj}' in scene {header.scene}{did_you_mean(obj, names)}"))
-    elif any(c is not None for c in criteria):
-        p.errors.append(Diagnostic(doc.key_pos(("success",)), "success",
-                                   "success criteria are judged on the plant: the task needs a 'scene'"))
-    if p.errors:
-        raise TaskError(p.errors)
+                p.add(Diagnostic(doc.pos(tuple(_crit_path(c)) + ("object",)), f"{c.path}.object",
+                                 f"no object '{obj}' in scene {header.scene}{did_you_mean(obj, names)}"))
+    elif any(c is not None for c in criteria) and scene_path is None:
+        p.add(Diagnostic(doc.key_pos(("success",)), "success",
+                         "success criteria are judged on the plant: the task needs a 'scene'"))
+    if errors:
+        raise TaskError(sort_diagnostics(errors, lib.files))
     spec = TaskSpec(
         task=header.task, description=header.description, file=str(path),
         scene=str(scene_path) if scene_path else None, safety=safety, tick_hz=header.tick_hz,
         max_sim_time_s=header.max_sim_time_s, blackboard=header.blackboard, tree=tree,
-        success=tuple(c for c in criteria if c is not None),
+        success=tuple(c for c in criteria if c is not None), plugins=tuple(plugins),
+        files=tuple(lib.files), subtrees={n: d.describe() for n, d in lib.subtrees.items()},
     )
     spec._registry = registry
     return spec
+
+
+def load_task_library(path: str | Path) -> tuple[Registry, dict[str, dict]]:
+    """The registry of a task (with its plugins) and its subtrees (:meth:`SubtreeDef.describe`)."""
+    spec = load_task(path)
+    return spec.registry, dict(spec.subtrees)
+
+
+def sort_diagnostics(diags: list[Diagnostic], files: list[str]) -> list[Diagnostic]:
+    """By file (the task first, then includes in reading order), then line and column."""
+    order = {f: i for i, f in enumerate(files)}
+
+    def key(d: Diagnostic):
+        if d.pos is None:
+            return (-1, "", 0, 0)
+        return (order.get(d.pos.file, len(order)), d.pos.file, d.pos.line, d.pos.col)
+
+    return sorted(diags, key=key)
+
+
+def _crit_path(c: CriterionUse) -> Path_:
+    m = re.match(r"^success\[(\d+)\]\.(\w+)$", c.path)
+    return ("success", int(m.group(1)), m.group(2)) if m else ("success",)
+
+
+@dataclass
+class LibrarySpec:
+    """A checked library file (what ``include:`` reads)."""
+
+    file: str
+    description: str
+    subtrees: dict[str, str]  # name -> signature
+    files: tuple[str, ...]
+
+
+def load_library(path: str | Path, registry: Registry | None = None) -> LibrarySpec:
+    """Check a file meant for ``include:``: its structure, parameters and includes.
+
+    Subtree bodies are checked where a task uses them (parameters are substituted first).
+    """
+    path = Path(path)
+    doc = load(path)
+    if not isinstance(doc.data, dict):
+        raise doc.error((), "a library file must be a mapping with 'subtrees'")
+    errors: list[Diagnostic] = []
+    header = None
+    try:
+        header = validate(LibraryHeader, doc.data, doc)
+    except TaskError as exc:
+        errors.extend(exc.diagnostics)
+    registry = _registry_for(registry)
+    lib = Library(files=[str(path)])
+    taken = set(registry.kinds())
+    collect_includes(doc, doc.data, path, [path], taken, lib, errors, {path.resolve()})
+    parse_defs(doc, doc.data, taken, lib, errors)
+    if errors:
+        raise TaskError(errors)
+    return LibrarySpec(str(path), header.description if header else "",
+                       {n: d.signature() for n, d in lib.subtrees.items()}, tuple(lib.files))
+
+
+def is_library(path: str | Path) -> bool:
+    """True for a file meant for ``include:`` (``subtrees`` without ``task`` and ``tree``).
+
+    Any problem reading the file gives False: :func:`load_task` then reports it.
+    """
+    try:
+        data = load(Path(path)).data
+    except TaskError:
+        return False
+    return isinstance(data, dict) and "subtrees" in data and "task" not in data and "tree" not in data

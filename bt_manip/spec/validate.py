@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import pydantic
 from pydantic import BaseModel
 
 from ..errors import Diagnostic, TaskError, did_you_mean, format_path
 from ..yamlpos import Doc, Path_
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .source import Src
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -115,28 +118,46 @@ def _inner_model(annotation: Any) -> Any:
 
 
 def diagnostics_from(
-    exc: pydantic.ValidationError, data: Any, doc: Doc, base: Path_, model: type[BaseModel]
+    exc: pydantic.ValidationError,
+    data: Any,
+    doc: "Doc | Src",
+    base: Path_,
+    model: type[BaseModel],
+    display: Path_ | None = None,
 ) -> list[Diagnostic]:
+    """One positioned diagnostic per pydantic error.
+
+    ``doc`` is a :class:`Doc` or a :class:`~bt_manip.spec.source.Src` (a subtree body, where some
+    values came in through parameters); ``base`` is the path of ``data`` in it. ``display`` is the
+    path shown in messages (default ``base``): the path in the task tree for subtree bodies.
+    """
+    from .source import Src
+
     out = []
+    shown_base = tuple(base if display is None else display)
     for err in exc.errors(include_url=False):
         loc = tuple(err["loc"])
         rel, complete = _resolve_loc(data, loc)
         path = tuple(base) + tuple(rel)
+        shown = shown_base + tuple(rel)
         fields = _fields_at(model, loc)
         if err["type"] == "extra_forbidden":
             pos = doc.key_pos(path)
         elif err["type"] == "missing":
             pos = doc.pos(path)
-            path = path + (loc[-1],)
+            shown = shown + (loc[-1],)
         else:
             pos = doc.pos(path)
-        out.append(Diagnostic(pos, format_path(path), describe(err, fields)))
+        message = describe(err, fields)
+        if isinstance(doc, Src):
+            message += doc.note(path)
+        out.append(Diagnostic(pos, format_path(shown), message))
     return out
 
 
-def validate(model: type[M], data: Any, doc: Doc, base: Path_ = ()) -> M:
+def validate(model: type[M], data: Any, doc: "Doc | Src", base: Path_ = (), display: Path_ | None = None) -> M:
     """``model.model_validate(data)``, with errors turned into a positioned :class:`TaskError`."""
     try:
         return model.model_validate(data)
     except pydantic.ValidationError as exc:
-        raise TaskError(diagnostics_from(exc, data, doc, base, model)) from None
+        raise TaskError(diagnostics_from(exc, data, doc, base, model, display)) from None
