@@ -9,6 +9,7 @@ import traceback
 
 from ..errors import TaskError
 from . import run_cmd, schema_cmd, show_cmd, skills_cmd, validate_cmd
+from . import eval_cmd
 from .common import print_error
 
 COMMANDS = {
@@ -17,6 +18,7 @@ COMMANDS = {
     "show": show_cmd,
     "skills": skills_cmd,
     "schema": schema_cmd,
+    "eval": eval_cmd,
 }
 
 

@@ -1,0 +1,88 @@
+"""``bt eval TASK --episodes N``: many seeded episodes in parallel, the success rate and why runs fail.
+
+Exit codes: 0 the evaluation completed (whatever the success rate); 1 ``--min-success R`` was given
+and the rate is below it; 2 invalid input (task, scene, flags).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from ..errors import TaskError
+from ..eval import BACKENDS, RECORD_MODES, evaluate
+from ..runner import write_report
+
+
+def _rate(text: str) -> float:
+    try:
+        v = float(text.rstrip("%")) / (100.0 if text.endswith("%") else 1.0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a rate such as 0.9 or 90% (got {text!r})") from None
+    return v
+
+
+def add_parser(sub, name):
+    p = sub.add_parser(name, help="evaluate a task over many seeded episodes, in parallel")
+    p.add_argument("task", metavar="TASK", help="task YAML file")
+    p.add_argument("--episodes", "-n", type=int, required=True, help="number of episodes")
+    p.add_argument("--workers", "-j", type=int, help="parallel worker processes (default: all cores)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode; episode i uses seed+i (default 0)")
+    p.add_argument("--scene", metavar="SCENE", help="run on this scene file instead of the task's")
+    p.add_argument("--report", metavar="PATH", help="write the JSON evaluation report here")
+    p.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="local processes (default) or ray (needs bt_manip[ray])")
+    p.add_argument("--address", metavar="ADDR", help="ray cluster address (with --backend ray); default: a local ray")
+    p.add_argument("--min-success", type=_rate, metavar="R",
+                   help="exit 1 when the success rate is below R (0.9 or 90%%)")
+    p.add_argument("--record", choices=RECORD_MODES, default="none",
+                   help="keep rerun recordings of failed episodes, of all, or none (default)")
+    p.add_argument("--record-dir", metavar="DIR", help="where recordings go (default runs/<task>/eval-<time>/)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def main(args) -> int:
+    report = evaluate(
+        args.task, args.episodes, seed=args.seed, workers=args.workers, scene=args.scene,
+        backend=args.backend, address=args.address, record=args.record, record_dir=args.record_dir,
+        min_success=args.min_success, progress=not args.quiet,
+    )
+    if args.report:
+        write_report(report, args.report)
+    print_summary(report, args)
+    return 0 if report["passed"] else 1
+
+
+def print_summary(report: dict, args=None) -> None:
+    lo, hi = report["wilson95"]
+    s0, s1 = report["seeds"]
+    workers = report["workers"] if report["workers"] is not None else "cluster"
+    print(f"{report['task']}: {report['successes']}/{report['episodes']} succeeded "
+          f"({100 * report['success_rate']:.1f}%, Wilson 95% [{100 * lo:.1f}%, {100 * hi:.1f}%]); "
+          f"seeds {s0}-{s1}, {report['backend']} backend, {workers} workers, "
+          f"{report['wall_time_s']:.1f} s wall ({report['episodes_per_s']:.2f} episodes/s)")
+    if report["failures_by_reason"]:
+        parts = []
+        for reason, count in report["failures_by_reason"].items():
+            seeds = report["failure_seeds"][reason]
+            shown = ", ".join(map(str, seeds[:8])) + (", ..." if len(seeds) > 8 else "")
+            parts.append(f"{reason} {count} (seeds {shown})")
+        print("failures: " + "; ".join(parts))
+        first = min(s for seeds in report["failure_seeds"].values() for s in seeds)
+        cmd = ["bt-run", report["file"], "--seed", str(first)]
+        if args is not None and getattr(args, "scene", None):
+            cmd += ["--scene", args.scene]
+        print("reproduce: " + " ".join(shlex.quote(c) for c in cmd))
+    print(f"safety: {report['estops']} e-stops, peak wrist force "
+          + (f"{report['peak_force_n']:.1f} N" if report["peak_force_n"] is not None else "n/a"))
+    if report["record_dir"]:
+        kept = sum(1 for r in report["per_episode"] if r["log"])
+        print(f"recordings: {kept} in {report['record_dir']}")
+    if report["min_success"] is not None:
+        verdict = "ok" if report["passed"] else "BELOW"
+        print(f"min success {100 * report['min_success']:.1f}%: {verdict}")
+    if args is not None and args.report:
+        print(f"report: {args.report}")
+    sys.stdout.flush()
