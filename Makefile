@@ -22,3 +22,8 @@ test: $(STAMP)
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
+
+# Benchmarks (bench/bench_*.py), printed and kept in runs/bench/latest.txt.
+.PHONY: bench
+bench: $(STAMP)
+	$(BIN)/python bench/run_all.py

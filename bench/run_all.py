@@ -1,0 +1,49 @@
+"""Run every ``bench/bench_*.py`` in turn, print what each prints, and keep a copy of it all.
+
+Usage: ``python bench/run_all.py [-k SUBSTRING]`` (``make bench``). Each benchmark runs in its own
+process. A missed target is a figure, not an error; a benchmark that crashes makes the exit code 1.
+The whole output is also written to ``runs/bench/latest.txt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from _util import ROOT, machine
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("-k", dest="select", default="", help="run only benchmarks whose file name contains this")
+    args = ap.parse_args()
+    here = Path(__file__).resolve().parent
+    files = [f for f in sorted(here.glob("bench_*.py")) if args.select in f.name]
+    out_path = ROOT / "runs" / "bench" / "latest.txt"
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    log = [f"bench: {len(files)} benchmarks on {machine()}", f"command: make bench ({' '.join(sys.argv)})", ""]
+    print("\n".join(log), flush=True)
+    failed = []
+    for f in files:
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, str(f)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+        took = time.perf_counter() - t0
+        text = proc.stdout.rstrip() + f"\n[{f.name}: exit {proc.returncode}, {took:.1f} s]\n"
+        print(text, flush=True)
+        log.append(text)
+        if proc.returncode != 0:
+            failed.append(f.name)
+    summary = f"{len(files) - len(failed)}/{len(files)} benchmarks ran" + (
+        f"; failed: {', '.join(failed)}" if failed else "")
+    print(summary)
+    log.append(summary)
+    out_path.write_text("\n".join(log) + "\n", encoding="utf-8")
+    print(f"(output kept in {out_path.relative_to(ROOT)})")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
