@@ -10,6 +10,7 @@ crash (``max_retries=0``): a worker that dies makes that episode an ``EXCEPTION`
 from __future__ import annotations
 
 import logging
+import os
 from collections import deque
 from typing import Callable, Iterable
 
@@ -45,6 +46,8 @@ def run_ray(
     rows: list[dict] = []
     started_here = False
     if not ray.is_initialized():
+        # No usage statistics sent anywhere unless the user asked for them.
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
         if address is None:
             kwargs["num_cpus"] = workers
