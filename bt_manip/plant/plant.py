@@ -2,8 +2,12 @@
 
 ``Plant.step()`` runs, at every physics step: the arm controller, ``stepSimulation``, the sensors,
 then every registered step hook (the safety monitor first). Skills act only through the plant's
-arm and gripper commands; ground-truth object poses (:meth:`Plant.true_pose`) exist for success
-criteria and logs, not for skills.
+arm and gripper commands and sense through its sensors: the wrist force/torque (:attr:`Plant.wrist`),
+the finger contacts, and the RGB-D camera (:meth:`Plant.capture`, rendered only when a skill asks).
+Ground-truth object poses (:meth:`Plant.true_pose`) exist for success criteria and logs, not for skills.
+
+Randomness: object placement, sensor noise, the camera's noise and the handover partner each draw
+from their own generator seeded by the episode seed, so adding noise does not move the objects.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from .camera import Camera, Frame
 from .geometry import quat_from_yaw
 from .panda import FINGER_JOINTS, Panda
 from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
@@ -31,6 +36,7 @@ class PlantObject:
     friction: float
     initial_pos: np.ndarray
     initial_orn: np.ndarray
+    category: str = "object"
 
 
 class WristSensor:
@@ -40,15 +46,22 @@ class WristSensor:
     ``window`` steps removes those spikes before any limit is checked.
     """
 
-    def __init__(self, arm: Panda, window: int = 5):
+    def __init__(self, arm: Panda, window: int = 5, noise_n: float = 0.0, rng: np.random.Generator | None = None):
         self.arm = arm
         self.buf: deque[np.ndarray] = deque(maxlen=window)
         self.tare = np.zeros(6)
         self.raw = np.zeros(6)
         self.filtered = np.zeros(6)
+        #: White noise (N per force axis; a tenth of it in N m on torques), as a real sensor has.
+        self.noise_n = float(noise_n)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
 
     def update(self) -> None:
         self.raw = self.arm.wrench_raw()
+        if self.noise_n > 0:
+            n = self.rng.normal(0.0, 1.0, 6) * self.noise_n
+            n[3:] *= 0.1
+            self.raw = self.raw + n
         self.buf.append(self.raw)
         self.filtered = np.median(np.array(self.buf), axis=0)
 
@@ -73,7 +86,9 @@ class Plant:
         self.scene = scene
         self.spec = scene.spec
         self.seed = int(seed)
-        self.rng = np.random.default_rng(self.seed)
+        self.rng = np.random.default_rng(self.seed)  # scene randomisation
+        streams = np.random.SeedSequence(self.seed).spawn(3)
+        sensor_rng, camera_rng, partner_rng = (np.random.default_rng(s) for s in streams)
         self.gui = gui
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         c = self.client
@@ -97,7 +112,7 @@ class Plant:
         self._place_objects()
         self.sim_time = 0.0
         self.steps = 0
-        self.wrist = WristSensor(self.arm)
+        self.wrist = WristSensor(self.arm, noise_n=r.wrist_force_noise_n, rng=sensor_rng)
         #: Called after every physics step with the plant; the safety monitor is the first.
         self.step_hooks: list[Callable[["Plant"], None]] = []
         #: The safety monitor, once one is attached (see bt_manip.safety.monitor).
@@ -105,6 +120,22 @@ class Plant:
         #: Bodies that belong to people (hands, arms, torsos). Speed & separation monitoring
         #: measures the distance from these to the robot and what it carries.
         self.human_body_ids: list[int] = []
+        labels = {o.body: (o.name, o.category) for o in self.objects.values()}
+        labels[self.table] = ("table", "table")
+        labels[self.robot] = ("robot", "robot")
+        self.partner = None
+        if self.spec.handover_partner is not None:
+            from .handover_partner import HandoverPartner
+
+            self.partner = HandoverPartner(self, self.spec.handover_partner, partner_rng)
+            self.human_body_ids.append(self.partner.body)
+            labels[self.partner.body] = ("hand", "person")
+            self.step_hooks.append(self.partner)
+        self.camera = Camera(c, self.spec.camera, camera_rng, labels)
+        #: The latest camera frame (RGB, depth, segmentation), or None before the first capture.
+        self.last_frame: Frame | None = None
+        #: Called with every new frame (for recordings).
+        self.frame_hooks: list[Callable[[Frame], None]] = []
         self.settle(0.3)
         self.wrist.set_tare()
         for o in self.objects.values():
@@ -161,7 +192,7 @@ class Plant:
             else:  # pragma: no cover - the scene model admits no other shape
                 raise TypeError(type(o))
             p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
-            self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4))
+            self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4), o.kind)
 
     # -- stepping --------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -180,6 +211,15 @@ class Plant:
             self.arm.control(self.dt)
             p.stepSimulation(physicsClientId=self.client)
             self.wrist.update()
+
+    # -- camera ----------------------------------------------------------------------------
+    def capture(self) -> Frame:
+        """Render one RGB-D frame now; it becomes :attr:`last_frame` and goes to the frame hooks."""
+        frame = self.camera.capture(self.sim_time)
+        self.last_frame = frame
+        for hook in self.frame_hooks:
+            hook(frame)
+        return frame
 
     # -- ground truth (criteria and logs only) -----------------------------------------------
     def true_pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:

@@ -1,18 +1,24 @@
 """Scene files (``sim/*.yaml``): what the plant is built from, validated as strictly as tasks.
 
-A scene names the robot base, the table, and the objects; each object is placed per episode inside a
-region the scene declares, with the episode's seeded generator. Values that may be randomised accept
+A scene names the robot base, the table, the objects, the camera and (optionally) a handover
+partner. Each object is placed per episode inside a region the scene declares, with the episode's
+seeded generator. Values that may be randomised (yaw, mass, friction, the partner's pull) accept
 either a number or a ``[low, high]`` range.
+
+Every mistake is reported as ``file:line:col: path: message`` before anything runs: the pydantic
+models check types and ranges, :func:`check_scene` checks what needs the whole scene (regions on
+the table, URDF files that exist, objects that fit their regions).
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, ClassVar, Literal, Union
 
 from pydantic import Field, model_validator
 
-from ..errors import TaskError
+from ..errors import Diagnostic, TaskError
 from ..spec.base import Spec
 from ..spec.validate import validate
 from ..yamlpos import Doc, load
@@ -21,10 +27,33 @@ Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
 Rgba = tuple[float, float, float, float]
 
+#: Object categories the camera's instance segmentation reports, and the shape model perception
+#: fits to each. ``container`` objects (a tray) are place targets, not things to pick.
+CATEGORY_MODELS: dict[str, str] = {
+    "cup": "cylinder",
+    "bottle": "cylinder",
+    "can": "cylinder",
+    "cylinder": "cylinder",
+    "box": "box",
+    "mug": "mug",
+    "tray": "container",
+    "object": "box",
+}
+Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
+
 
 def _check_range(r: Range | None, what: str) -> None:
     if r is not None and r[0] > r[1]:
         raise ValueError(f"{what}: low {r[0]} is above high {r[1]}")
+
+
+def _check_value(v: float | Range, what: str, low: float, high: float) -> None:
+    vals = v if isinstance(v, tuple) else (v,)
+    if isinstance(v, tuple):
+        _check_range(v, what)
+    for x in vals:
+        if not (low < x <= high):
+            raise ValueError(f"{what} must be in ({low}, {high}] (got {x})")
 
 
 class Region(Spec):
@@ -42,10 +71,13 @@ class Region(Spec):
 
 class ObjectBase(Spec):
     name: str = Field(..., pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="Object name used by tasks.")
+    category: Category | None = Field(
+        None, description="What the camera's segmentation calls it (cup, bottle, box, mug, tray, ...); "
+        "it picks the shape model perception fits. Default: from the shape.")
     region: Region | None = Field(None, description="Placement region; the seed picks a point inside.")
     position_m: tuple[float, float] | None = Field(None, description="Fixed (x, y) on the table (m).")
     yaw_rad: float | Range = Field(0.0, description="Yaw (rad), or a [low, high] range.")
-    friction: float | Range = Field(1.0, gt=0, description="Lateral friction coefficient.")
+    friction: float | Range = Field(1.0, description="Lateral friction coefficient, or a [low, high] range.")
     color_rgba: Rgba = (0.85, 0.35, 0.2, 1.0)
 
     @model_validator(mode="after")
@@ -54,9 +86,18 @@ class ObjectBase(Spec):
             raise ValueError(f"object '{self.name}': give exactly one of 'region' or 'position_m'")
         if isinstance(self.yaw_rad, tuple):
             _check_range(self.yaw_rad, "yaw_rad")
-        if isinstance(self.friction, tuple):
-            _check_range(self.friction, "friction")
+        _check_value(self.friction, "friction", 0.0, 5.0)
         return self
+
+    def footprint_radius_m(self) -> float:  # pragma: no cover - every shape overrides it
+        raise NotImplementedError
+
+    @property
+    def kind(self) -> str:
+        """The category, defaulted from the shape."""
+        return self.category or self.default_category
+
+    default_category: ClassVar[str] = "object"
 
 
 class CylinderObject(ObjectBase):
@@ -66,6 +107,12 @@ class CylinderObject(ObjectBase):
     radius_m: float = Field(..., gt=0.005, le=0.3)
     height_m: float = Field(..., gt=0.005, le=0.6)
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    default_category: ClassVar[str] = "cylinder"
+
+    @model_validator(mode="after")
+    def _mass(self) -> "CylinderObject":
+        _check_value(self.mass_kg, "mass_kg", 0.0, 20.0)
+        return self
 
     def footprint_radius_m(self) -> float:
         return self.radius_m
@@ -76,7 +123,15 @@ class BoxObject(ObjectBase):
 
     shape: Literal["box"]
     size_m: Vec3 = Field(..., description="Full extents (x, y, z) in metres.")
-    mass_kg: float | Range = Field(...)
+    mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    default_category: ClassVar[str] = "box"
+
+    @model_validator(mode="after")
+    def _size(self) -> "BoxObject":
+        if any(not (0.005 < s <= 0.6) for s in self.size_m):
+            raise ValueError(f"size_m: every extent must be in (0.005, 0.6] m (got {list(self.size_m)})")
+        _check_value(self.mass_kg, "mass_kg", 0.0, 20.0)
+        return self
 
     def footprint_radius_m(self) -> float:
         return 0.5 * (self.size_m[0] ** 2 + self.size_m[1] ** 2) ** 0.5
@@ -87,11 +142,17 @@ class UrdfObject(ObjectBase):
 
     shape: Literal["urdf"]
     urdf: str
-    scale: float = Field(1.0, gt=0)
-    footprint_m: float = Field(..., gt=0, description="Radius of the object's footprint (m), for placement.")
-    z_offset_m: float = Field(0.0, description="Height of the URDF origin above the table (m).")
+    scale: float = Field(1.0, gt=0, le=10.0)
+    footprint_m: float = Field(..., gt=0, le=1.0, description="Radius of the object's footprint (m), for placement.")
+    z_offset_m: float = Field(0.0, ge=-0.5, le=0.5, description="Height of the URDF origin above the table (m).")
     mass_kg: float | Range | None = Field(None, description="Override the URDF mass (kg).")
     fixed: bool = Field(False, description="Fixed to the world (a tray, a shelf).")
+
+    @model_validator(mode="after")
+    def _mass(self) -> "UrdfObject":
+        if self.mass_kg is not None:
+            _check_value(self.mass_kg, "mass_kg", 0.0, 20.0)
+        return self
 
     def footprint_radius_m(self) -> float:
         return self.footprint_m
@@ -103,13 +164,16 @@ SceneObject = Annotated[Union[CylinderObject, BoxObject, UrdfObject], Field(disc
 class RobotSpec(Spec):
     base_position_m: Vec3 = (0.0, 0.0, 0.625)
     base_yaw_rad: float = 0.0
-    finger_friction: float = Field(1.0, gt=0)
+    finger_friction: float = Field(1.0, gt=0, le=5.0)
+    wrist_force_noise_n: float = Field(
+        0.0, ge=0, le=10.0, description="Standard deviation of white noise on each wrist force axis (N).")
 
 
 class TableSpec(Spec):
     urdf: str = "table/table.urdf"
     position_m: Vec3 = (0.5, 0.0, 0.0)
     top_height_m: float = Field(0.625, gt=0, description="Height of the table top surface (m).")
+    size_m: tuple[float, float] = Field((1.5, 1.0), description="Extent (x, y) of the table top (m).")
 
 
 class PhysicsSpec(Spec):
@@ -118,14 +182,98 @@ class PhysicsSpec(Spec):
     gravity_mps2: float = Field(9.81, gt=0)
 
 
+class Intrinsics(Spec):
+    """Pinhole intrinsics in pixels (OpenCV convention: x right, y down, principal point)."""
+
+    fx_px: float = Field(..., gt=1)
+    fy_px: float = Field(..., gt=1)
+    cx_px: float = Field(..., description="Principal point x (px).")
+    cy_px: float = Field(..., description="Principal point y (px).")
+
+
+class CameraSpec(Spec):
+    """A fixed RGB-D camera looking at the table (rendered headless on demand)."""
+
+    position_m: Vec3 = Field((0.95, 0.0, 1.45), description="Camera centre in the world (m).")
+    target_m: Vec3 = Field((0.45, 0.0, 0.63), description="Point the optical axis passes through (m).")
+    up: Vec3 = Field((0.0, 0.0, 1.0), description="World direction that is 'up' in the image.")
+    width_px: int = Field(320, ge=32, le=1280)
+    height_px: int = Field(240, ge=32, le=960)
+    vertical_fov_deg: float | None = Field(None, gt=5, lt=150, description="Vertical field of view (deg); "
+                                           "default 45 when no intrinsics are given.")
+    intrinsics: Intrinsics | None = Field(None, description="Pinhole intrinsics instead of a field of view.")
+    near_m: float = Field(0.05, gt=0, le=1.0)
+    far_m: float = Field(4.0, gt=0.1, le=50.0)
+    depth_noise_std_m: float = Field(0.001, ge=0, le=0.05, description="Depth noise std at 1 m range (m); "
+                                     "it grows with the square of the range.")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "CameraSpec":
+        if self.vertical_fov_deg is not None and self.intrinsics is not None:
+            raise ValueError("give either 'vertical_fov_deg' or 'intrinsics', not both")
+        if self.far_m <= self.near_m:
+            raise ValueError(f"far_m {self.far_m} must be above near_m {self.near_m}")
+        d = [t - p for t, p in zip(self.target_m, self.position_m)]
+        if sum(c * c for c in d) < 1e-6:
+            raise ValueError("target_m must differ from position_m")
+        cross = (d[1] * self.up[2] - d[2] * self.up[1], d[2] * self.up[0] - d[0] * self.up[2],
+                 d[0] * self.up[1] - d[1] * self.up[0])
+        if sum(c * c for c in cross) < 1e-9:
+            raise ValueError("up must not be parallel to the viewing direction")
+        return self
+
+    def intrinsics_px(self) -> tuple[float, float, float, float]:
+        """(fx, fy, cx, cy) in pixels."""
+        if self.intrinsics is not None:
+            i = self.intrinsics
+            return i.fx_px, i.fy_px, i.cx_px, i.cy_px
+        fov = math.radians(self.vertical_fov_deg if self.vertical_fov_deg is not None else 45.0)
+        f = 0.5 * self.height_px / math.tan(fov / 2)
+        return f, f, self.width_px / 2, self.height_px / 2
+
+
+class HandoverPartnerSpec(Spec):
+    """A person's hand (a kinematic body) that takes an object from the robot.
+
+    The hand waits at ``rest_position_m``; once the robot holds an object still inside
+    ``reach_radius_m`` it reaches to ``hand_gap_m`` from the object along ``pull_direction``
+    (it never touches the object), waits ``delay_s``, then pulls the object with a force that
+    ramps to ``pull_force_n`` over ``ramp_s``. When the robot lets go, the hand closes on the object
+    and carries it back. ``behaviour: push`` pushes towards the robot instead, ``idle`` never pulls.
+    """
+
+    rest_position_m: Vec3 = Field(..., description="Where the hand waits (m).")
+    pull_direction: Vec3 = Field(..., description="Direction the person pulls in (world, towards the person).")
+    reach_radius_m: float = Field(0.35, gt=0, le=2.0, description="Object distance from the rest position "
+                                  "at which the hand starts to reach (m).")
+    reach_speed_mps: float = Field(0.3, gt=0, le=2.0)
+    hand_gap_m: float = Field(0.04, ge=0.02, le=0.2, description="Gap kept between hand and object (m).")
+    delay_s: float | Range = Field((0.3, 1.5), description="Wait after reaching before pulling (s).")
+    pull_force_n: float | Range = Field((8.0, 20.0), description="Peak pull force (N).")
+    ramp_s: float | Range = Field((0.1, 0.6), description="Time to ramp up to the peak force (s).")
+    behaviour: Literal["take", "push", "idle"] = Field("take", description="take (pull), push, or idle.")
+    size_m: Vec3 = Field((0.09, 0.05, 0.025), description="Extent of the hand box (m).")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> "HandoverPartnerSpec":
+        if sum(c * c for c in self.pull_direction) < 1e-9:
+            raise ValueError("pull_direction must not be the zero vector")
+        _check_value(self.delay_s, "delay_s", -1e-9, 30.0)
+        _check_value(self.pull_force_n, "pull_force_n", 0.0, 100.0)
+        _check_value(self.ramp_s, "ramp_s", 0.0, 10.0)
+        return self
+
+
 class SceneSpec(Spec):
     scene: str = Field(..., description="Scene name.")
     description: str = ""
     physics: PhysicsSpec = PhysicsSpec()
     robot: RobotSpec = RobotSpec()
     table: TableSpec = TableSpec()
+    camera: CameraSpec = CameraSpec()
     objects: tuple[SceneObject, ...] = ()
-    min_separation_m: float = Field(0.03, ge=0, description="Free gap between placed objects (m).")
+    handover_partner: HandoverPartnerSpec | None = None
+    min_separation_m: float = Field(0.03, ge=0, le=0.5, description="Free gap between placed objects (m).")
 
     @model_validator(mode="after")
     def _unique_names(self) -> "SceneSpec":
@@ -157,13 +305,60 @@ class LoadedScene:
         return str(cand) if cand.exists() else rel
 
 
+def _urdf_exists(scene_path: Path, rel: str) -> bool:
+    import pybullet_data
+
+    return (scene_path.parent / rel).exists() or (Path(pybullet_data.getDataPath()) / rel).exists()
+
+
+def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
+    """Checks that need the whole scene: every problem, with the position of the value at fault."""
+    errs: list[Diagnostic] = []
+    t = spec.table
+    x0, x1 = t.position_m[0] - t.size_m[0] / 2, t.position_m[0] + t.size_m[0] / 2
+    y0, y1 = t.position_m[1] - t.size_m[1] / 2, t.position_m[1] + t.size_m[1] / 2
+    if not _urdf_exists(path, t.urdf):
+        errs.append(Diagnostic(doc.pos(("table", "urdf")), "table.urdf",
+                               f"URDF file not found: {t.urdf} (looked next to the scene and in pybullet_data)"))
+    for i, o in enumerate(spec.objects):
+        base = ("objects", i)
+        r = o.footprint_radius_m()
+        if o.region is not None:
+            for axis, (lo, hi), (a, b) in (("x_m", o.region.x_m, (x0, x1)), ("y_m", o.region.y_m, (y0, y1))):
+                if lo - r < a - 1e-9 or hi + r > b + 1e-9:
+                    errs.append(Diagnostic(
+                        doc.pos(base + ("region", axis)), f"objects[{i}].region.{axis}",
+                        f"object '{o.name}' (footprint radius {r:.3f} m) placed in [{lo}, {hi}] would "
+                        f"overhang the table, whose top spans [{a:.3f}, {b:.3f}]"))
+        elif o.position_m is not None:
+            x, y = o.position_m
+            if not (x0 + r <= x <= x1 - r and y0 + r <= y <= y1 - r):
+                errs.append(Diagnostic(doc.pos(base + ("position_m",)), f"objects[{i}].position_m",
+                                       f"object '{o.name}' at ({x}, {y}) is not on the table top "
+                                       f"x [{x0:.3f}, {x1:.3f}], y [{y0:.3f}, {y1:.3f}]"))
+        if isinstance(o, UrdfObject) and not _urdf_exists(path, o.urdf):
+            errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf",
+                                   f"URDF file not found: {o.urdf} (looked next to the scene and in pybullet_data)"))
+    if spec.handover_partner is not None:
+        hp = spec.handover_partner
+        rx, ry, rz = hp.rest_position_m
+        if rz < t.top_height_m:
+            errs.append(Diagnostic(doc.pos(("handover_partner", "rest_position_m")),
+                                   "handover_partner.rest_position_m",
+                                   f"the hand rests below the table top (z {rz} < {t.top_height_m})"))
+    return errs
+
+
 def load_scene(path: str | Path, display: str | None = None) -> LoadedScene:
     path = Path(path)
     doc = load(path, display=display)
     if not isinstance(doc.data, dict):
         raise doc.error((), "a scene file must be a mapping with keys such as 'scene' and 'objects'")
     spec = validate(SceneSpec, doc.data, doc)
+    errs = check_scene(spec, path, doc)
+    if errs:
+        raise TaskError(errs)
     return LoadedScene(spec, path, doc)
 
 
-__all__ = ["SceneSpec", "LoadedScene", "load_scene", "TaskError"]
+__all__ = ["SceneSpec", "LoadedScene", "load_scene", "TaskError", "CATEGORY_MODELS"]

@@ -1,29 +1,42 @@
-"""``detect_object``: find a named object and write its pose and size to the blackboard."""
+"""``detect_object``: find an object with the RGB-D camera and write its pose and size."""
 
 from __future__ import annotations
 
-from py_trees.common import Status
-from pydantic import Field
+from typing import Literal
 
-from ..plant.geometry import yaw_of
-from ..plant.scene import BoxObject, CylinderObject
+from py_trees.common import Status
+from pydantic import Field, model_validator
+
+from ..errors import did_you_mean
+from ..plant.scene import CATEGORY_MODELS
 from ..spec.base import BBWrite, NodeSpec
 from .base import Skill
 from .types import ObjectEstimate
 
+PICKABLE = sorted(c for c, m in CATEGORY_MODELS.items() if m != "container")
+
 
 class DetectObjectSpec(NodeSpec):
-    """Find ``target`` on the table and write an ObjectEstimate to ``output``."""
+    """Find ``target`` (by name) or the best-seen object of an ``object_class``; write an ObjectEstimate."""
 
-    target: str = Field(..., description="Name of the object in the scene.")
+    target: str | None = Field(None, description="Name of the object to find (as the scene names it).")
+    object_class: Literal["any", "cup", "bottle", "can", "cylinder", "box", "mug", "object"] | None = Field(
+        None, description="Find any object of this class ('any': every pickable class) that is "
+        "not already inside a container; the one seen best is chosen.")
     output: BBWrite = Field(..., description="Blackboard key that receives the estimate.")
+    max_uncertainty_m: float = Field(0.01, gt=0, le=0.1, description="Estimates less certain than this "
+                                     "(horizontal position, m) are refused as UNCERTAIN.")
+
+    @model_validator(mode="after")
+    def _one_of(self) -> "DetectObjectSpec":
+        if (self.target is None) == (self.object_class is None):
+            raise ValueError("give exactly one of 'target' (an object name) or 'object_class'")
+        return self
 
     def cross_check(self, task):
         if task.scene_objects is None:
-            return [("target", "detect_object needs a scene: the task has no 'scene'")]
-        if self.target not in task.scene_objects:
-            from ..errors import did_you_mean
-
+            return [("target" if self.target else "object_class", "detect_object needs a scene: the task has no 'scene'")]
+        if self.target is not None and self.target not in task.scene_objects:
             return [("target", f"no object '{self.target}' in the scene"
                                f"{did_you_mean(self.target, task.scene_objects)}; objects: "
                                f"{', '.join(sorted(task.scene_objects)) or 'none'}")]
@@ -31,34 +44,46 @@ class DetectObjectSpec(NodeSpec):
 
 
 class DetectObject(Skill):
-    """Locate ``target`` and write its pose, shape and size to ``output``.
+    """Render one RGB-D frame, segment the object, fit its shape model, write the estimate.
 
-    SUCCESS when the object is found on the table (the estimate is written); FAILURE with
-    ``NO_OBJECT`` when there is no such object, or it is not on the table. Never RUNNING: the
-    estimate is made within the tick.
-
-    This walking-skeleton version reads the plant's pose of the object (uncertainty 0); the camera
-    pipeline replaces it.
+    SUCCESS when the object is seen and fitted with an uncertainty within ``max_uncertainty_m`` (the
+    ObjectEstimate is written to ``output``); FAILURE with ``NO_OBJECT`` when it is not in view (or,
+    for a class, when no such object is left outside the containers), ``UNCERTAIN`` when the
+    fit is too uncertain (mostly hidden). Never RUNNING: one frame is taken and fitted within the tick.
     """
 
     def poll(self) -> Status:
-        name = self.spec.target
-        obj = self.plant.objects.get(name)
-        if obj is None:
-            return self.fail("NO_OBJECT", f"no object named '{name}' in the scene")
-        pos, orn = self.plant.true_pose(name)
-        s = obj.spec
-        if isinstance(s, CylinderObject):
-            shape, size = "cylinder", {"radius_m": s.radius_m, "height_m": s.height_m}
-        elif isinstance(s, BoxObject):
-            shape, size = "box", {"x_m": s.size_m[0], "y_m": s.size_m[1], "z_m": s.size_m[2]}
+        from ..perception.detector import detect_all, inside
+
+        frame = self.plant.capture()
+        found = detect_all(frame)
+        containers = [e for e in found if e.shape == "container"]
+        s = self.spec
+        if s.target is not None:
+            cands = [e for e in found if e.name == s.target]
+            what = f"'{s.target}'"
+            if not cands:
+                seen = frame.instance_of(s.target) in set(frame.segmentation.ravel().tolist())
+                why = "too few pixels to fit" if seen else "not in view"
+                return self.fail("NO_OBJECT", f"{what}: {why} (frame at t={frame.sim_time_s:.2f} s, "
+                                 f"{len(found)} objects seen)")
         else:
-            return self.fail("NO_OBJECT", f"'{name}' has no known primitive shape")
-        if pos[2] < self.plant.table_top_z - 0.02:
-            return self.fail("NO_OBJECT", f"'{name}' is not on the table (z {pos[2]:.3f} m)")
-        est = ObjectEstimate(name, shape, tuple(float(v) for v in pos), float(yaw_of(orn)), size, 0.0,
-                             "ground_truth", float(self.plant.table_top_z))
-        self.write("output", est)
-        self.feedback_message = (f"found {name} [x {pos[0]:.3f} m, y {pos[1]:.3f} m, z {pos[2]:.3f} m, "
-                                 f"uncertainty 0.000 m]")
+            cats = PICKABLE if s.object_class == "any" else [s.object_class]
+            cands = [e for e in found if e.category in cats and e.shape != "container"
+                     and not any(inside(e, c) for c in containers)]
+            what = f"class {s.object_class}"
+            if not cands:
+                held = [e.name for e in found if e.shape != "container" and any(inside(e, c) for c in containers)]
+                extra = f"; in containers: {', '.join(held)}" if held else ""
+                return self.fail("NO_OBJECT", f"no object of {what} left outside the containers{extra}")
+        best: ObjectEstimate = min(cands, key=lambda e: e.uncertainty_m)
+        if best.uncertainty_m > s.max_uncertainty_m:
+            return self.fail("UNCERTAIN", f"{best.name}: position uncertainty {best.uncertainty_m * 1000:.1f} mm "
+                             f"above {s.max_uncertainty_m * 1000:.1f} mm ({best.n_points} points; mostly hidden?)")
+        self.write("output", best)
+        x, y, z = best.position_m
+        dims = ", ".join(f"{k[:-2]} {v:.3f}" for k, v in best.size_m.items())
+        self.feedback_message = (f"found {best.name} ({best.category}, {best.shape}) [x {x:.3f} m, y {y:.3f} m, "
+                                 f"z {z:.3f} m, {dims} m, uncertainty {best.uncertainty_m * 1000:.1f} mm, "
+                                 f"{best.n_points} points]")
         return Status.SUCCESS

@@ -9,16 +9,25 @@ import numpy as np
 
 @dataclass(frozen=True)
 class ObjectEstimate:
-    """What perception knows about one object: pose, shape and size, with an uncertainty."""
+    """What perception knows about one object: pose, shape and size, with an uncertainty.
+
+    ``uncertainty_m`` is the expected error of the horizontal position (about one standard
+    deviation, statistical and model error together); ``yaw_uncertainty_rad`` the same for yaw.
+    """
 
     name: str
-    shape: str  # 'cylinder' | 'box' | 'mug' | ...
+    shape: str  # fitted model: 'cylinder' | 'box' | 'mug' | 'container'
     position_m: tuple[float, float, float]  # centre of the object's bounding volume (world)
-    yaw_rad: float
-    size_m: dict[str, float]  # cylinder: radius_m, height_m; box: x_m, y_m, z_m
+    yaw_rad: float  # box: yaw of its x side; mug: yaw of the frame whose +y points to the handle
+    size_m: dict[str, float]  # cylinder/mug: radius_m, height_m; box/container: x_m, y_m, z_m
     uncertainty_m: float
-    source: str  # 'camera' or 'ground_truth'
+    source: str  # 'camera'
     support_z_m: float  # height of the surface it stands on
+    category: str = ""  # what the segmentation called it: cup, bottle, box, mug, tray
+    yaw_uncertainty_rad: float = 0.0
+    n_points: int = 0
+    features: dict = field(default_factory=dict)  # model-specific: the mug's handle, the tray's floor
+    sim_time_s: float = 0.0
 
     @property
     def height_m(self) -> float:
