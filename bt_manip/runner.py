@@ -53,6 +53,8 @@ class Run:
     started_wall: float = field(default_factory=time.perf_counter)
     status: str = "RUNNING"
     error: str | None = None
+    #: The tree path of the node whose code raised, when a skill or plugin raised.
+    error_node: str | None = None
 
     @property
     def sim_time(self) -> float:
@@ -150,6 +152,7 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
     except Exception as exc:  # a skill or plugin raised: report it, keep the logs
         node = _failing_node(exc)
         run.status = "ERROR"
+        run.error_node = node
         where = f"{node}: " if node else ""
         run.error = f"{where}{type(exc).__name__}: {exc}"
         run.error_trace = traceback.format_exc()  # type: ignore[attr-defined]

@@ -1,4 +1,10 @@
-"""``bt run TASK`` / ``bt-run TASK``: run one episode headless (or with ``--gui``)."""
+"""``bt run TASK`` / ``bt-run TASK``: run one episode headless (or with ``--gui``).
+
+Every run writes a rerun recording (``runs/<task>/<timestamp>-seed<N>.rrd`` unless ``--rerun PATH``;
+none with ``--no-log``) and prints its path with the command that opens it. ``--mcap PATH`` also
+writes the arm's ROS 2 topics at the control rate (see :mod:`bt_manip.log.ros2`). At the end the
+final tree is printed with each node's status, feedback and failure reason.
+"""
 
 from __future__ import annotations
 
@@ -20,6 +26,8 @@ def add_parser(sub, name):
     log = p.add_mutually_exclusive_group()
     log.add_argument("--rerun", metavar="PATH", help="write the rerun recording here (default: runs/<task>/...)")
     log.add_argument("--no-log", action="store_true", help="write no recording")
+    p.add_argument("--mcap", metavar="PATH",
+                   help="also write the arm's ROS 2 topics (poses, wrench, e-stop) at the control rate as MCAP")
     p.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
     p.add_argument("--quiet", action="store_true", help="print only the result line")
     return p
@@ -41,6 +49,10 @@ def main(args) -> int:
 
         log_path = Path(args.rerun) if args.rerun else default_log_path(spec.task, args.seed)
         observers.append(RerunRecorder(log_path))
+    if args.mcap:
+        from ..log.ros2 import McapRecorder
+
+        observers.append(McapRecorder(args.mcap))
     final = FinalTree()
     observers.append(final)
     report = run_task(spec, seed=args.seed, scene=args.scene, gui=args.gui, observers=observers)
@@ -66,6 +78,20 @@ class FinalTree:
 
     def on_end(self, run, report: dict) -> None:
         self.text = status_tree(run.tree.root)
+        if run.error:
+            where = f" in {run.error_node}" if getattr(run, "error_node", None) else ""
+            self.text += f"\n\nexception{where}: {run.error}"
+            trace = getattr(run, "error_trace", None)
+            if trace:
+                self.text += "\n" + _trace_tail(trace)
+
+
+def _trace_tail(trace: str, frames: int = 3) -> str:
+    """The last few frames of a traceback (where the skill or plugin raised), indented."""
+    lines = trace.rstrip().splitlines()
+    starts = [i for i, ln in enumerate(lines) if ln.lstrip().startswith("File ")]
+    keep = lines[starts[-frames]:] if len(starts) >= frames else lines[1:]
+    return "\n".join("  " + ln for ln in keep)
 
 
 def _print_result(report: dict, args) -> None:
@@ -86,3 +112,7 @@ def _print_result(report: dict, args) -> None:
         print(f"report: {args.report}")
     if report.get("log"):
         print(f"recording: {report['log']}  (open with: rerun {report['log']})")
+    if report.get("mcap"):
+        print(f"ROS 2 topics: {report['mcap']}  (inspect with: ros2 bag info {report['mcap']}, or open in Foxglove)")
+    for err in report.get("observer_errors", []):
+        print(f"warning: logging failed: {err}")

@@ -1,108 +1,281 @@
-"""A rerun recording of a run: the tree with status per tick, TCP and force signals, failures.
+"""A rerun recording of a run: why the tree did what it did, with the physics on the same timeline.
 
-The recording streams to its file as the run goes (rerun's file sink), so what was logged survives
-however the run ends.
+Use it as a runner observer::
+
+    rec = RerunRecorder("runs/pick_cup/x.rrd")            # keep the file whatever happens
+    rec = RerunRecorder(path, keep="failures")            # delete it again if the run succeeded
+    rec = RerunRecorder.for_mode("failures", path)        # None for "none" (then record nothing)
+    report = run_task(spec, seed=3, observers=[rec])
+    report["log"]                                          # the path, or None when discarded
+    rec.kept                                               # True / False once the run ended
+
+``keep`` decides at the end of the run: ``"all"`` keeps every recording, ``"failures"`` keeps it
+only when ``report["success"]`` is false (any failure, e-stop, exception, interruption, criteria
+not met). ``bt eval --record failures|all|none`` maps directly onto :meth:`RerunRecorder.for_mode`.
+
+What is in the file (timelines ``tick`` and ``sim_time``; the default blueprint lays it out):
+
+* ``tree``, ``status/*``, ``log/tree``: the tree graph coloured by status, a status lane per node,
+  status transitions with feedback (see :mod:`bt_manip.log.tree_log`).
+* ``world/*``: the robot from its URDF with meshes, the table, objects, people and any other body,
+  moving per tick (:mod:`bt_manip.log.scene3d`); the TCP path ``world/tcp/path``, the TCP
+  ``world/tcp/now`` and the goal of the current move ``world/tcp/goal``; grasp candidates, the chosen
+  grasp and the place target (:mod:`bt_manip.log.markers`).
+* ``signals/force/{wrist_n,grip_n,limit_n,estop_n}``: the filtered wrist force (its peak over the
+  physics steps of the tick), the grip force, the compliance and e-stop force limits;
+  ``signals/speed/{tcp_mps,limit_mps,scale}``: TCP speed, the speed cap the monitor sets and its
+  ratio to the task's limit; ``signals/human/distance_m``: distance to the nearest person (its
+  minimum over the tick's steps), when there is one.
+* ``camera/{rgb,depth,segmentation}``: the camera's images whenever a skill rendered one.
+* ``log/events``: safety events (``plant.safety.events``) and node failures (``run.ctx.failures``)
+  with their reasons, exceptions with their node, and the run's outcome as the last line.
+
+Nothing lost: the file is rerun's streaming file sink, written as the run goes; per-tick values are
+sent every ``flush_every`` ticks, and :meth:`on_end` (which the runner calls after success, failure,
+e-stop, an exception in a skill or plugin, and Ctrl-C) sends the rest and closes the file.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import uuid
 from pathlib import Path
 
 import numpy as np
-import py_trees
 import rerun as rr
-from py_trees.common import Status
 
-STATUS_COLORS = {
-    Status.SUCCESS: (60, 180, 75, 255),
-    Status.FAILURE: (220, 50, 50, 255),
-    Status.RUNNING: (240, 180, 40, 255),
-    Status.INVALID: (150, 150, 150, 255),
-}
+from .blueprint import default_blueprint
+from .camera_log import CameraLogger
+from .columns import ColumnBatch
+from .markers import MarkerLogger
+from .scene3d import SceneLogger
+from .tree_log import TreeLogger
+
+RECORD_MODES = ("failures", "all", "none")
+_EVENT_LEVEL = {"estop": "ERROR", "protective_stop": "WARN"}
 
 
-def _nodes(root: py_trees.behaviour.Behaviour):
-    """(id, node, parent id, depth) in depth-first order; ids are the node paths (stable)."""
-    out = []
+class _StepPeaks:
+    """Plant step hook: the peak wrist force and the closest person over the steps of one tick."""
 
-    def visit(n, parent, depth):
-        nid = getattr(n, "bt_path", None) or f"{parent}/{n.name}"
-        out.append((nid, n, parent, depth))
-        for c in n.children:
-            visit(c, nid, depth + 1)
+    def __init__(self):
+        self.reset()
 
-    visit(root, None, 0)
-    return out
+    def reset(self) -> None:
+        self.force_n = 0.0
+        self.distance_m = math.inf
+
+    def __call__(self, plant) -> None:
+        f = plant.wrist.force_n
+        if f > self.force_n:
+            self.force_n = f
+        mon = plant.safety
+        d = getattr(mon, "human_distance_m", None) if mon is not None else None
+        if d is not None and d < self.distance_m:
+            self.distance_m = d
 
 
 class RerunRecorder:
-    """Observer that writes ``path`` (a ``.rrd`` file)."""
+    """Runner observer that writes one run to ``path`` (an ``.rrd`` file). See the module doc."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, *, keep: str = "all", flush_every: int = 15,
+                 full_meshes: bool = False):
+        if keep not in ("all", "failures"):
+            raise ValueError(f"keep must be 'all' or 'failures' (got {keep!r})")
         self.path = Path(path)
+        self.keep = keep
+        self.flush_every = max(1, int(flush_every))
+        self.full_meshes = full_meshes
         self.rec: rr.RecordingStream | None = None
+        #: None while running; True when the file was kept, False when it was discarded.
+        self.kept: bool | None = None
 
+    @classmethod
+    def for_mode(cls, mode: str, path: str | Path, **kwargs) -> "RerunRecorder | None":
+        """The recorder for ``bt eval --record MODE``: 'all', 'failures', or None for 'none'."""
+        if mode not in RECORD_MODES:
+            raise ValueError(f"record mode must be one of {', '.join(RECORD_MODES)} (got {mode!r})")
+        if mode == "none":
+            return None
+        return cls(path, keep=mode, **kwargs)
+
+    # -- observer protocol -------------------------------------------------------------------
     def on_start(self, run) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.rec = rr.RecordingStream("bt_manip", recording_id=f"{run.task.task}-seed{run.seed}")
-        self.rec.save(self.path)
-        self.nodes = _nodes(run.tree.root)
-        # A stable layered layout: x by leaf order, y by depth.
-        xs: dict[str, float] = {}
-        leaf_x = [0.0]
-
-        def place(i):
-            nid, n, parent, depth = self.nodes[i]
-            kids = [j for j, (cid, _, p, _) in enumerate(self.nodes) if p == nid]
-            if not kids:
-                xs[nid] = leaf_x[0]
-                leaf_x[0] += 1.0
-            else:
-                for j in kids:
-                    place(j)
-                xs[nid] = float(np.mean([xs[self.nodes[j][0]] for j in kids]))
-
-        place(0)
-        self.ids = [nid for nid, *_ in self.nodes]
-        self.positions = [(xs[nid] * 160.0, depth * 90.0) for nid, _, _, depth in self.nodes]
-        self.labels = [n.name for _, n, _, _ in self.nodes]
-        edges = [(p, nid) for nid, _, p, _ in self.nodes if p is not None]
-        self.rec.log("tree", rr.GraphEdges(edges, graph_type="directed"), static=True)
-        self.last_status: dict[str, Status] = {}
-
-    def _time(self, run) -> None:
-        self.rec.set_time("tick", sequence=run.tick)
-        self.rec.set_time("sim_time", duration=float(run.sim_time))
+        plant = run.plant
+        self.rec = rec = rr.RecordingStream(
+            "bt_manip", recording_id=f"{run.task.task}-seed{run.seed}-{uuid.uuid4().hex[:8]}")
+        self.camera = CameraLogger(rec, plant) if plant is not None else None
+        has_camera = self.camera is not None and self.camera.available
+        rec.save(self.path, default_blueprint=default_blueprint(has_camera=has_camera))
+        rec.send_recording_name(f"{run.task.task} seed {run.seed}")
+        rec.send_property("run", rr.AnyValues(task=run.task.task, seed=run.seed, file=str(run.task.file or ""),
+                                              scene=str(run.scene.path) if run.scene else ""))
+        self.batch = ColumnBatch(rec)
+        self.tree = TreeLogger(rec, run.tree.root)
+        self.markers = MarkerLogger(rec, run.ctx.namespace, [n for _, n, _, _ in self.tree.nodes])
+        self.n_failures = 0
+        self.n_events = 0
+        self.ticks_since_flush = 0
+        self.last_tcp = None
+        self.last_goal = None
+        self.scene = None
+        self.peaks = None
+        if plant is not None:
+            self.scene = SceneLogger(rec, plant, self.batch, full_meshes=self.full_meshes)
+            self.peaks = _StepPeaks()
+            plant.step_hooks.append(self.peaks)
+            self._style_series()
+        self._set_time(0, float(run.sim_time))
+        rec.log("log/events", rr.TextLog(f"start: task {run.task.task}, seed {run.seed}", level="INFO"))
 
     def on_tick(self, run) -> None:
-        rec = self.rec
-        self._time(run)
-        colors = [STATUS_COLORS.get(n.status, STATUS_COLORS[Status.INVALID]) for _, n, _, _ in self.nodes]
-        rec.log("tree", rr.GraphNodes(self.ids, positions=self.positions, colors=colors, labels=self.labels))
-        for nid, n, _, _ in self.nodes:
-            if self.last_status.get(nid) != n.status:
-                self.last_status[nid] = n.status
-                rec.log(f"status/{nid}", rr.TextLog(n.status.name, level="INFO"))
+        tick, t = run.tick, float(run.sim_time)
+        self._set_time(tick, t)
+        self.tree.tick(tick, t)
+        self.markers.tick()
+        self._events(run, tick)
         plant = run.plant
         if plant is not None:
-            pos, _ = plant.arm.tcp_pose()
-            rec.log("signals/tcp_speed_mps", rr.Scalars(float(np.linalg.norm(plant.arm.tcp_velocity()))))
-            rec.log("signals/speed_limit_mps", rr.Scalars(float(plant.arm.speed_cap_mps)))
-            rec.log("signals/wrist_force_n", rr.Scalars(float(plant.wrist.force_n)))
-            rec.log("signals/grip_force_n", rr.Scalars(float(plant.grip_force_n())))
-            rec.log("world/tcp", rr.Points3D([pos], radii=0.01))
-        for f in run.ctx.failures[len(getattr(self, "_seen", [])):]:
-            rec.log("events", rr.TextLog(f"{f.node}: {f.reason}: {f.message}", level="WARN"))
-        self._seen = list(run.ctx.failures)
+            self._signals(plant, tick, t)
+            self.scene.tick(tick, t)
+            if self.camera is not None:
+                self.camera.tick()
+        self.ticks_since_flush += 1
+        if self.ticks_since_flush >= self.flush_every:
+            self.batch.flush()
+            self.ticks_since_flush = 0
 
     def on_end(self, run, report: dict) -> None:
-        if self.rec is None:
+        rec = self.rec
+        if rec is None:
             return
-        self._time(run)
+        try:
+            self._finish(run, report)
+        finally:
+            self.batch.flush()
+            rec.flush()
+            rec.disconnect()
+            if self.peaks is not None and run.plant is not None and self.peaks in run.plant.step_hooks:
+                run.plant.step_hooks.remove(self.peaks)
+            self.rec = None
+            self.kept = self.keep == "all" or not report.get("success", False)
+            if self.kept:
+                report["log"] = str(self.path)
+            else:
+                try:
+                    os.remove(self.path)
+                except FileNotFoundError:
+                    pass
+                report["log"] = None
+
+    # -- parts -------------------------------------------------------------------------------
+    def _set_time(self, tick: int, t: float) -> None:
+        self.rec.set_time("tick", sequence=tick)
+        self.rec.set_time("sim_time", duration=t)
+
+    def _finish(self, run, report: dict) -> None:
+        rec = self.rec
+        # A run that ended inside a tick (an exception, Ctrl-C) ended during tick ``run.tick + 1``.
+        mid_tick = run.status in ("ERROR", "INTERRUPTED")
+        tick = run.tick + 1 if mid_tick else run.tick
+        t = float(run.sim_time)
+        self._set_time(tick, t)
+        node = getattr(run, "error_node", None)
+        if run.status == "ERROR" and node:
+            self.tree.exception_nodes.add(node)
+        self.tree.tick(tick, t, force=mid_tick)
+        self.markers.tick()
+        self._events(run, tick)
+        if run.error:
+            rec.log("log/events", rr.TextLog(f"{run.status}: {run.error}", level="ERROR"))
+            trace = getattr(run, "error_trace", None)
+            if trace:
+                rec.log("log/traceback", rr.TextDocument(trace, media_type="text/plain"))
         fail = report.get("failure")
-        summary = f"{report['status']} exit {report['exit_code']}" + (
-            f": {fail['node']}: {fail['reason']}: {fail['message']}" if fail else "")
-        self.rec.log("events", rr.TextLog(summary, level="ERROR" if fail else "INFO"))
-        self.rec.flush()
-        self.rec.disconnect()
-        report["log"] = str(self.path)
+        verdict = "SUCCESS" if report.get("success") else "FAILED"
+        summary = (f"{verdict}: tree {report['status']}, exit {report['exit_code']}, {report['ticks']} ticks, "
+                   f"{report['sim_time_s']:.2f} s sim")
+        if fail:
+            summary += f"; failure: {fail.get('node')}: {fail.get('reason')}: {fail.get('message')}"
+        for c in report.get("criteria", []):
+            summary += f"; criterion {c['name']} {'ok' if c['ok'] else 'FAILED'}"
+        rec.log("log/events", rr.TextLog(summary, level="ERROR" if fail else "INFO"))
+
+    def _events(self, run, tick: int) -> None:
+        """Safety events (the causes) first, then node failures, each at its own sim time."""
+        rec = self.rec
+        mon = getattr(run.plant, "safety", None) if run.plant is not None else None
+        if mon is not None:
+            for ev in mon.events[self.n_events:]:
+                rec.set_time("sim_time", duration=float(getattr(ev, "sim_time_s", run.sim_time)))
+                kind = getattr(ev, "kind", "event")
+                rec.log("log/events", rr.TextLog(f"SAFETY {ev}", level=_EVENT_LEVEL.get(kind, "INFO")))
+            self.n_events = len(mon.events)
+        failures = run.ctx.failures
+        for f in failures[self.n_failures:]:
+            rec.set_time("sim_time", duration=float(f.sim_time_s))
+            rec.log("log/events", rr.TextLog(f"FAILURE {f.node} ({f.kind}): {f.reason}: {f.message}",
+                                             level="WARN"))
+        self.n_failures = len(failures)
+        rec.set_time("sim_time", duration=float(run.sim_time))
+
+    def _style_series(self) -> None:
+        rec = self.rec
+        styles = {
+            "signals/force/wrist_n": ("wrist force (peak per tick)", (30, 110, 220)),
+            "signals/force/grip_n": ("grip force", (40, 170, 90)),
+            "signals/force/limit_n": ("compliance limit", (240, 160, 30)),
+            "signals/force/estop_n": ("e-stop limit", (220, 40, 40)),
+            "signals/speed/tcp_mps": ("TCP speed", (30, 110, 220)),
+            "signals/speed/limit_mps": ("speed limit", (220, 40, 40)),
+            "signals/speed/scale": ("speed scale", (140, 90, 200)),
+            "signals/human/distance_m": ("distance to person", (30, 110, 220)),
+        }
+        for ent, (name, color) in styles.items():
+            rec.log(ent, rr.SeriesLines(names=[name], colors=[color], widths=[1.5]), static=True)
+        rec.log("world/tcp/path", rr.LineStrips3D.from_fields(radii=[0.002], colors=[(255, 120, 0, 255)]),
+                static=True)
+        rec.log("world/tcp/now", rr.Points3D.from_fields(radii=[0.008], colors=[(255, 120, 0, 255)],
+                                                         labels=["TCP"]), static=True)
+        rec.log("world/tcp/goal", rr.Points3D.from_fields(radii=[0.008], colors=[(40, 120, 255, 255)],
+                                                          labels=["move goal"]), static=True)
+
+    def _signals(self, plant, tick: int, t: float) -> None:
+        b = self.batch
+        arm = plant.arm
+        mon = plant.safety
+        peaks = self.peaks
+        force = max(peaks.force_n, plant.wrist.force_n)
+        b.scalar("signals/force/wrist_n", tick, t, force)
+        b.scalar("signals/force/grip_n", tick, t, plant.grip_force_n())
+        pos, _ = arm.tcp_pose()
+        b.scalar("signals/speed/tcp_mps", tick, t, float(np.linalg.norm(arm.tcp_velocity())))
+        b.scalar("signals/speed/limit_mps", tick, t, float(arm.speed_cap_mps))
+        if mon is not None:
+            lim = mon.limits
+            b.scalar("signals/force/limit_n", tick, t, float(lim.max_force_n))
+            estop_n = getattr(lim, "estop_force_n", None)
+            if estop_n is not None:
+                b.scalar("signals/force/estop_n", tick, t, float(estop_n))
+            scale = getattr(mon, "speed_scale", None)
+            if scale is None and lim.max_tcp_speed_mps > 0:
+                scale = float(arm.speed_cap_mps) / float(lim.max_tcp_speed_mps)
+            if scale is not None:
+                b.scalar("signals/speed/scale", tick, t, float(scale))
+            d = peaks.distance_m
+            if not math.isfinite(d):
+                d = getattr(mon, "human_distance_m", None)
+            if d is not None:
+                b.scalar("signals/human/distance_m", tick, t, float(d))
+        peaks.reset()
+        if self.last_tcp is not None:
+            b.segment("world/tcp/path", tick, t, self.last_tcp, pos)
+        b.point("world/tcp/now", tick, t, pos)
+        self.last_tcp = pos
+        m = arm.motion
+        goal = None if m is None else tuple(float(v) for v in m.goal_pos)
+        if goal is not None and goal != self.last_goal:
+            b.point("world/tcp/goal", tick, t, goal)
+        self.last_goal = goal

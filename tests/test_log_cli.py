@@ -1,0 +1,73 @@
+"""``bt-run`` and its recording: on by default, off with ``--no-log``, complete after Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from bt_manip.log.rrd import read_recording
+
+from .conftest import ROOT, TASKS, run_cli
+
+
+def test_default_recording_path_and_open_command(tmp_path):
+    r = run_cli("run", str(TASKS / "pick_cup.yaml"), "--seed", "2", cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    files = list((tmp_path / "runs" / "pick_cup").glob("*-seed2.rrd"))
+    assert len(files) == 1
+    rel = files[0].relative_to(tmp_path)
+    assert f"recording: {rel}  (open with: rerun {rel})" in r.stdout
+    rrd = read_recording(files[0])
+    assert rrd.texts("log/events")[-1][2].startswith("SUCCESS")
+
+    r = run_cli("run", str(TASKS / "pick_cup.yaml"), "--seed", "2", "--no-log", cwd=tmp_path / "runs")
+    assert r.returncode == 0 and "recording:" not in r.stdout
+    assert not (tmp_path / "runs" / "runs").exists()
+
+
+def test_bad_flags_are_invalid_input(tmp_path):
+    r = run_cli("run", str(TASKS / "pick_cup.yaml"), "--no-log", "--rerun", str(tmp_path / "x.rrd"))
+    assert r.returncode == 2 and "not allowed with argument" in r.stderr
+
+
+def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task):
+    task = write_task("""\
+        task: wait_forever
+        scene: {SIM}/table_cup.yaml
+        max_sim_time_s: 600
+        tree:
+          running: {}
+        """)
+    rrd_path, report_path = tmp_path / "w.rrd", tmp_path / "w.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "bt_manip", "run", str(task), "--rerun", str(rrd_path), "--report", str(report_path)],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
+    try:
+        # Wait until ticks are reaching the file (it is written as the run goes), then press Ctrl-C.
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and (not rrd_path.exists() or rrd_path.stat().st_size < 60_000):
+            time.sleep(0.05)
+        assert rrd_path.exists(), "no recording appeared while the run was going"
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, out + err
+    report = json.loads(report_path.read_text())
+    assert report["status"] == "INTERRUPTED" and report["log"] == str(rrd_path)
+    assert report["ticks"] > 10
+    rrd = read_recording(rrd_path)
+    last = rrd.texts("log/events")[-1][2]
+    assert last.startswith("FAILED: tree INTERRUPTED") and "Ctrl-C" in last
+    # Every tick up to the interruption is there, with its status and forces.
+    ticks = [t for t, _ in rrd.series("signals/force/wrist_n")]
+    assert ticks == list(range(1, report["ticks"] + 1))
+    assert list(rrd.node_statuses(report["ticks"]).values()) == ["RUNNING"]

@@ -1,0 +1,199 @@
+"""The rerun recording of a run, read back with rerun's own reader: tree statuses tick by tick, forces,
+the 3D scene, failures, e-stops and exceptions, and the keep policy used by evaluations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import bt_manip
+from bt_manip.log.recorder import RerunRecorder
+from bt_manip.log.rrd import read_recording
+from bt_manip.log.tree_log import walk
+from bt_manip.runner import run_task
+
+from .conftest import TASKS
+
+ESTOP_TASK = """\
+    task: pick_estop
+    scene: {SIM}/table_cup.yaml
+    safety: {max_force_n: 1.0}
+    tree:
+      sequence:
+        - detect_object: {target: cup, output: "{cup}"}
+        - plan_grasp:    {object: "{cup}", output: "{grasps}"}
+        - approach:      {grasp: "{grasps}", standoff_m: 0.10}
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.15}
+    """
+
+
+class Truth:
+    """Observer recording, per tick, what the run really was: statuses, wrist force, hand position."""
+
+    def on_start(self, run):
+        self.status: dict[int, dict[str, str]] = {}
+        self.force: dict[int, float] = {}
+        self.tcp: dict[int, np.ndarray] = {}
+
+    def on_tick(self, run):
+        self.status[run.tick] = {nid: n.status.name for nid, n, _, _ in walk(run.tree.root)}
+        self.force[run.tick] = run.plant.wrist.force_n
+        self.tcp[run.tick] = run.plant.arm.tcp_pose()[0]
+
+    def on_end(self, run, report):
+        self.final = {nid: n.status.name for nid, n, _, _ in walk(run.tree.root)}
+
+
+@pytest.fixture(scope="module")
+def pick_run(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "pick.rrd"
+    truth = Truth()
+    rec = RerunRecorder(path)
+    report = run_task(bt_manip.load_task(TASKS / "pick_cup.yaml"), seed=1, observers=[truth, rec])
+    return report, truth, read_recording(path), path
+
+
+def test_statuses_at_every_tick_match_the_run(pick_run):
+    report, truth, rrd, path = pick_run
+    assert report["exit_code"] == 0 and report["log"] == str(path)
+    n = report["ticks"]
+    assert n > 100 and sorted(truth.status) == list(range(1, n + 1))
+    changes = [t for t in range(2, n + 1) if truth.status[t] != truth.status[t - 1]]
+    assert len(changes) >= 3  # approach, close and lift finish at later ticks than detect and plan
+    for tick in sorted({1, n // 3, n // 2, n, *changes, *[t - 1 for t in changes]}):
+        assert rrd.node_statuses(tick) == truth.status[tick], tick
+    # The graph carries the same statuses as labels and colours, for every node.
+    nodes = rrd.latest("tree", "GraphNodes:node_ids", n)
+    labels = rrd.latest("tree", "GraphNodes:labels", n)
+    assert nodes == list(truth.final) and all(lb.endswith("SUCCESS") for lb in labels)
+    assert rrd.static("tree", "GraphEdges:edges") is not None
+
+
+def test_forces_and_speeds_are_recorded_per_tick(pick_run):
+    report, truth, rrd, _ = pick_run
+    wrist = dict(rrd.series("signals/force/wrist_n"))
+    assert sorted(wrist) == sorted(truth.force)
+    # The recorded value is the peak over the tick's physics steps: never below the tick's reading.
+    assert all(wrist[t] >= truth.force[t] - 1e-9 for t in truth.force)
+    assert max(wrist.values()) == pytest.approx(report["safety"]["peak_force_n"], rel=0.05, abs=0.05)
+    grip = [v for _, v in rrd.series("signals/force/grip_n")]
+    assert max(grip) > 15.0  # the cup is held at the 20 N closing force
+    speed = [v for _, v in rrd.series("signals/speed/tcp_mps")]
+    assert 0.05 < max(speed) <= report["safety"]["max_tcp_speed_mps"] + 1e-6
+    assert {v for _, v in rrd.series("signals/force/limit_n")} == {40.0}
+
+
+def test_scene_moves_with_the_robot(pick_run):
+    report, truth, rrd, _ = pick_run
+    ents = rrd.entities()
+    assert "world/robot/panda_hand/v0" in ents and "world/table/base/v0" in ents
+    assert rrd.static("world/robot/panda_hand/v0", "Asset3D:blob") is not None
+    assert rrd.static("world/objects/cup/base/v0", "Cylinders3D:radii") == pytest.approx([0.035])
+    hand = rrd.rows("world/robot/panda_hand", "Transform3D:translation")
+    assert len(hand) > 50
+    z = [v[0][2] for _, v in hand]
+    assert max(z) - min(z) > 0.1  # the hand went down to the cup and lifted it
+    cup = rrd.rows("world/objects/cup/base", "Transform3D:translation")
+    rise = cup[-1][1][0][2] - cup[0][1][0][2]
+    assert rise == pytest.approx(report["objects"]["cup"]["position_m"][2]
+                                 - report["objects"]["cup"]["initial_position_m"][2], abs=0.005)
+    # The TCP path: one segment per tick after the first, ending where the TCP ended.
+    path = rrd.rows("world/tcp/path", "LineStrips3D:strips")
+    assert len(path) == report["ticks"] - 1
+    assert np.allclose(path[-1][1][0][1], truth.tcp[report["ticks"]], atol=1e-5)
+    chosen = rrd.latest("world/grasps/chosen", "Transform3D:translation", report["ticks"])
+    grasps = rrd.latest("world/grasps/grasps", "Points3D:positions", report["ticks"])
+    assert chosen is not None and np.allclose(chosen[0], grasps[0], atol=1e-6)
+
+
+def test_success_summary_is_the_last_event(pick_run):
+    report, _, rrd, _ = pick_run
+    texts = rrd.texts("log/events")
+    assert texts[-1][0] == report["ticks"] and texts[-1][2].startswith("SUCCESS: tree SUCCESS, exit 0")
+    transitions = [t for _, _, t in rrd.texts("log/tree")]
+    assert any("tree.sequence[4].lift: RUNNING -> SUCCESS" in t for t in transitions)
+
+
+@pytest.fixture(scope="module")
+def estop_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("estop")
+    task = d / "estop.yaml"
+    from .conftest import SIM
+
+    import textwrap
+
+    task.write_text(textwrap.dedent(ESTOP_TASK).replace("{SIM}", str(SIM)))
+    from bt_manip.log.ros2 import McapRecorder
+
+    truth = Truth()
+    report = run_task(bt_manip.load_task(task), seed=0,
+                      observers=[truth, RerunRecorder(d / "e.rrd"), McapRecorder(d / "e.mcap")])
+    return report, truth, d
+
+
+def test_estop_run_carries_its_event_and_the_forces_around_it(estop_run):
+    report, truth, d = estop_run
+    assert report["exit_code"] == 3 and report["failure"]["reason"] == "ESTOP"
+    rrd = read_recording(d / "e.rrd")
+    events = rrd.texts("log/events")
+    safety = [e for e in events if e[2].startswith("SAFETY estop: force")]
+    assert len(safety) == 1 and safety[0][1] == "ERROR"
+    node = report["failure"]["node"]
+    assert any(e[2].startswith(f"FAILURE {node}.safety") and "ESTOP" in e[2] for e in events) or \
+        any(e[2].startswith(f"FAILURE {node}") and "ESTOP" in e[2] for e in events)
+    n = report["ticks"]
+    # The failing node, red, with its reason in the graph label.
+    nodes = rrd.latest("tree", "GraphNodes:node_ids", n)
+    labels = dict(zip(nodes, rrd.latest("tree", "GraphNodes:labels", n)))
+    assert labels[f"{node}.safety"].endswith("FAILURE: ESTOP")
+    assert rrd.node_statuses(n)[f"{node}.safety"] == "FAILURE"
+    # The force that tripped it, and the limit, just before the end.
+    ev = report["safety"]["events"][0]
+    wrist = dict(rrd.series("signals/force/wrist_n"))
+    assert wrist[n] >= ev["value"] - 1e-6 > ev["limit"]
+    assert dict(rrd.series("signals/force/estop_n"))[n] == pytest.approx(ev["limit"])
+    assert all(wrist[t] < ev["limit"] for t in range(1, n - 5))
+
+
+def test_exception_in_a_skill_is_recorded_with_its_node(tmp_path, monkeypatch):
+    from bt_manip.skills import lift
+
+    def broken_plan(self):
+        raise RuntimeError("lift plan exploded")
+
+    monkeypatch.setattr(lift.Lift, "plan", broken_plan)
+    path = tmp_path / "x.rrd"
+    report = run_task(bt_manip.load_task(TASKS / "pick_cup.yaml"), seed=0, observers=[RerunRecorder(path)])
+    assert report["status"] == "ERROR" and report["log"] == str(path)
+    rrd = read_recording(path)
+    last = rrd.texts("log/events")[-1][2]
+    assert "EXCEPTION" in last and "lift plan exploded" in last
+    tick = report["ticks"] + 1  # it raised during this tick
+    assert rrd.node_statuses(tick)["tree.sequence[4].lift"] == "EXCEPTION"
+    (t, doc), = rrd.rows("log/traceback", "TextDocument:text")
+    assert t == tick and "RuntimeError: lift plan exploded" in doc[0] and "broken_plan" in doc[0]
+
+
+def test_keep_failures_discards_the_file_of_a_successful_run(tmp_path, write_task):
+    ok = tmp_path / "ok.rrd"
+    rec = RerunRecorder.for_mode("failures", ok)
+    report = run_task(bt_manip.load_task(TASKS / "pick_cup.yaml"), seed=0, observers=[rec])
+    assert report["success"] and rec.kept is False and report["log"] is None and not ok.exists()
+
+    bad = tmp_path / "bad.rrd"
+    task = write_task("""\
+        task: grab_air
+        scene: {SIM}/table_cup.yaml
+        tree:
+          close_gripper: {max_force_n: 10}
+        """)
+    rec = RerunRecorder.for_mode("failures", bad)
+    report = run_task(bt_manip.load_task(task), observers=[rec])
+    assert not report["success"] and rec.kept is True and report["log"] == str(bad)
+    assert "NO_CONTACT" in read_recording(bad).texts("log/events")[-1][2]
+
+    assert RerunRecorder.for_mode("none", tmp_path / "n.rrd") is None
+    assert RerunRecorder.for_mode("all", tmp_path / "a.rrd").keep == "all"
+    with pytest.raises(ValueError, match="failures, all, none"):
+        RerunRecorder.for_mode("some", tmp_path / "s.rrd")
