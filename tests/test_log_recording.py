@@ -107,6 +107,20 @@ def test_scene_moves_with_the_robot(pick_run):
     assert chosen is not None and np.allclose(chosen[0], grasps[0], atol=1e-6)
 
 
+def test_camera_frame_of_detect_object(pick_run):
+    report, truth, rrd, _ = pick_run
+    (tick, fmt), = rrd.rows("world/camera/rgb", "Image:format")  # detect_object rendered once, on tick 1
+    assert tick == 1 and (fmt[0]["width"], fmt[0]["height"]) == (320, 240)
+    (_, buf), = rrd.rows("world/camera/segmentation", "SegmentationImage:buffer")
+    seg = np.frombuffer(bytes(buf[0]), dtype=np.uint16)
+    ctx = rrd.static("world/camera/segmentation", "AnnotationContext:context")
+    names = {c["class_id"]: c["class_description"]["info"]["label"] for c in ctx[0]}
+    cup = next(k for k, v in names.items() if v.startswith("cup"))
+    assert 100 < np.count_nonzero(seg == cup) < seg.size // 4  # the cup is in view, and small
+    assert rrd.rows("world/camera/depth", "DepthImage:buffer")[0][0] == 1
+    assert rrd.latest("world/camera", "Pinhole:resolution", 1) == [[320.0, 240.0]]
+
+
 def test_success_summary_is_the_last_event(pick_run):
     report, _, rrd, _ = pick_run
     texts = rrd.texts("log/events")

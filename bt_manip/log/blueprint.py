@@ -26,9 +26,9 @@ def default_blueprint(has_camera: bool = True) -> rrb.Blueprint:
     middle = [scene]
     if has_camera:
         middle.append(rrb.Horizontal(
-            rrb.Spatial2DView(name="camera rgb", origin="camera/rgb"),
-            rrb.Spatial2DView(name="camera depth", origin="camera/depth"),
-            rrb.Spatial2DView(name="camera segmentation", origin="camera/segmentation"),
+            rrb.Spatial2DView(name="camera rgb", origin="world/camera", contents="$origin/rgb"),
+            rrb.Spatial2DView(name="camera depth", origin="world/camera", contents="$origin/depth"),
+            rrb.Spatial2DView(name="camera segmentation", origin="world/camera", contents="$origin/segmentation"),
         ))
     return rrb.Blueprint(
         rrb.Horizontal(

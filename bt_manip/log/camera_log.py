@@ -1,10 +1,14 @@
-"""The camera's images in the recording, whenever a skill rendered a new frame.
+"""The camera's images in the recording, each time a skill renders a frame.
 
-The plant's camera (``plant.camera``) keeps its latest frame in ``last_frame``; a frame has ``rgb``
-(H x W x 3 or 4, uint8), ``depth_m`` (H x W, metres), ``segmentation`` (H x W, body ids, -1 for
-nothing) and optionally the camera pose and intrinsics. Each new frame object is logged once, at
-the tick it appeared: ``camera/rgb``, ``camera/depth``, ``camera/segmentation`` (with the body
-names as annotation classes) and, when the pose is known, the camera frustum ``world/camera``.
+The recorder registers :meth:`CameraLogger.on_frame` in ``plant.frame_hooks``; the plant calls it
+with every :class:`~bt_manip.plant.camera.Frame` it renders (``detect_object`` renders on demand).
+Each frame is logged at the tick during which it was taken and at its own sim time:
+
+* ``world/camera``: the camera pose (``Transform3D``) and its pinhole (``K``, resolution, OpenCV
+  axes), so the 3D view shows the frustum and the back-projected depth;
+* ``world/camera/rgb``, ``world/camera/depth`` (metres; 0 where nothing was hit),
+  ``world/camera/segmentation`` (class 0 background, class ``i + 1`` instance ``i``, labelled with
+  the object's name and category through an annotation context).
 """
 
 from __future__ import annotations
@@ -13,71 +17,50 @@ import numpy as np
 import rerun as rr
 
 
-def _first(obj, *names):
-    for n in names:
-        v = getattr(obj, n, None)
-        if v is not None:
-            return v
-    return None
-
-
 class CameraLogger:
     def __init__(self, rec: rr.RecordingStream, plant):
         self.rec = rec
         self.plant = plant
-        self.last = None
         self.frames = 0
-        self.annotated = False
+        #: The tick being executed (set by the recorder), for frames rendered inside a tick.
+        self.tick = 1
+        self._labels: dict | None = None
 
     @property
     def available(self) -> bool:
-        return getattr(self.plant, "camera", None) is not None
+        return getattr(self.plant, "camera", None) is not None and hasattr(self.plant, "frame_hooks")
 
-    def tick(self) -> None:
-        cam = getattr(self.plant, "camera", None)
-        if cam is None:
-            return
-        frame = _first(cam, "last_frame", "frame")
-        if frame is None or frame is self.last:
-            return
-        self.last = frame
-        self.frames += 1
-        self.log_frame(frame)
+    def attach(self) -> None:
+        if self.available:
+            self.plant.frame_hooks.append(self.on_frame)
 
-    def log_frame(self, frame) -> None:
+    def detach(self) -> None:
+        hooks = getattr(self.plant, "frame_hooks", None)
+        if hooks is not None and self.on_frame in hooks:
+            hooks.remove(self.on_frame)
+
+    def on_frame(self, frame) -> None:
         rec = self.rec
-        rgb = _first(frame, "rgb", "color")
-        depth = _first(frame, "depth_m", "depth")
-        seg = _first(frame, "segmentation", "seg")
-        if rgb is not None:
-            a = np.asarray(rgb)
-            if a.ndim == 3 and a.shape[2] == 4:
-                a = a[:, :, :3]
-            rec.log("camera/rgb", rr.Image(np.ascontiguousarray(a, dtype=np.uint8)))
-        if depth is not None:
-            rec.log("camera/depth", rr.DepthImage(np.asarray(depth, dtype=np.float32), meter=1.0))
-        if seg is not None:
-            s = np.asarray(seg)
-            ids = np.where(s < 0, 0, (s & 0xFFFFFF) + 1).astype(np.uint16)
-            if not self.annotated:
-                self._annotate()
-            rec.log("camera/segmentation", rr.SegmentationImage(ids))
-        pose = _first(frame, "pose", "camera_pose")
-        if pose is not None:
-            try:
-                pos, orn = pose
-                rec.log("world/camera", rr.Transform3D(translation=pos, quaternion=orn))
-            except (TypeError, ValueError):
-                pass
-
-    def _annotate(self) -> None:
-        """Segmentation class k+1 is body k (0 is nothing), labelled with the body's name."""
-        import pybullet as p
-
-        plant = self.plant
-        infos = [rr.AnnotationInfo(id=0, label="nothing", color=(0, 0, 0))]
-        for i in range(p.getNumBodies(physicsClientId=plant.client)):
-            uid = p.getBodyUniqueId(i, physicsClientId=plant.client)
-            infos.append(rr.AnnotationInfo(id=uid + 1, label=plant.body_name(uid)))
-        self.rec.log("camera/segmentation", rr.AnnotationContext(infos), static=True)
-        self.annotated = True
+        rec.set_time("tick", sequence=self.tick)
+        rec.set_time("sim_time", duration=float(getattr(frame, "sim_time_s", self.plant.sim_time)))
+        self.frames += 1
+        h, w = frame.depth_m.shape
+        T = np.asarray(frame.world_from_camera, dtype=float)
+        rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
+                rr.Pinhole(image_from_camera=np.asarray(frame.K, dtype=float), resolution=[w, h],
+                           camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.15))
+        rec.log("world/camera/rgb", rr.Image(np.ascontiguousarray(frame.rgb[:, :, :3], dtype=np.uint8)))
+        depth = np.nan_to_num(np.asarray(frame.depth_m, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        rec.log("world/camera/depth", rr.DepthImage(depth, meter=1.0))
+        seg = np.asarray(frame.segmentation)
+        labels = dict(getattr(frame, "labels", {}) or {})
+        for inst in np.unique(seg).tolist():  # instances are body ids: name the unlabelled ones
+            if inst >= 0 and inst not in labels:
+                labels[inst] = (self.plant.body_name(inst), "scene")
+        if labels != self._labels:
+            infos = [rr.AnnotationInfo(id=0, label="background", color=(0, 0, 0))]
+            for inst, (name, category) in sorted(labels.items()):
+                infos.append(rr.AnnotationInfo(id=int(inst) + 1, label=f"{name} ({category})"))
+            rec.log("world/camera/segmentation", rr.AnnotationContext(infos), static=True)
+            self._labels = labels
+        rec.log("world/camera/segmentation", rr.SegmentationImage(np.where(seg < 0, 0, seg + 1).astype(np.uint16)))

@@ -26,7 +26,8 @@ What is in the file (timelines ``tick`` and ``sim_time``; the default blueprint 
   ``signals/speed/{tcp_mps,limit_mps,scale}``: TCP speed, the speed cap the monitor sets and its
   ratio to the task's limit; ``signals/human/distance_m``: distance to the nearest person (its
   minimum over the tick's steps), when there is one.
-* ``camera/{rgb,depth,segmentation}``: the camera's images whenever a skill rendered one.
+* ``world/camera`` and ``world/camera/{rgb,depth,segmentation}``: the camera's pose, pinhole and
+  images whenever a skill rendered a frame (:mod:`bt_manip.log.camera_log`).
 * ``log/events``: safety events (``plant.safety.events``) and node failures (``run.ctx.failures``)
   with their reasons, exceptions with their node, and the run's outcome as the last line.
 
@@ -109,6 +110,8 @@ class RerunRecorder:
         self.camera = CameraLogger(rec, plant) if plant is not None else None
         has_camera = self.camera is not None and self.camera.available
         rec.save(self.path, default_blueprint=default_blueprint(has_camera=has_camera))
+        if has_camera:
+            self.camera.attach()
         rec.send_recording_name(f"{run.task.task} seed {run.seed}")
         rec.send_property("run", rr.AnyValues(task=run.task.task, seed=run.seed, file=str(run.task.file or ""),
                                               scene=str(run.scene.path) if run.scene else ""))
@@ -140,8 +143,8 @@ class RerunRecorder:
         if plant is not None:
             self._signals(plant, tick, t)
             self.scene.tick(tick, t)
-            if self.camera is not None:
-                self.camera.tick()
+        if self.camera is not None:
+            self.camera.tick = tick + 1  # frames rendered from now on belong to the next tick
         self.ticks_since_flush += 1
         if self.ticks_since_flush >= self.flush_every:
             self.batch.flush()
@@ -159,6 +162,8 @@ class RerunRecorder:
             rec.disconnect()
             if self.peaks is not None and run.plant is not None and self.peaks in run.plant.step_hooks:
                 run.plant.step_hooks.remove(self.peaks)
+            if self.camera is not None:
+                self.camera.detach()
             self.rec = None
             self.kept = self.keep == "all" or not report.get("success", False)
             if self.kept:
