@@ -55,6 +55,9 @@ class WristSensor:
         #: White noise (N per force axis; a tenth of it in N m on torques), as a real sensor has.
         self.noise_n = float(noise_n)
         self.rng = rng if rng is not None else np.random.default_rng(0)
+        #: Weight (N) of a held object that :attr:`force` leaves out; the safety monitor sets it
+        #: from the object model while the object hangs in the fingers.
+        self.payload_n = 0.0
 
     def update(self) -> None:
         self.raw = self.arm.wrench_raw()
@@ -71,8 +74,13 @@ class WristSensor:
 
     @property
     def force(self) -> np.ndarray:
-        """External force on the hand (N, world frame), tare removed."""
-        return self.filtered[:3] - self.tare[:3]
+        """External force on the hand (N, world frame), tare and held object's weight removed.
+
+        (The sensor's sign: the reaction of the hand on the arm; a push down on the hand reads +z.)
+        """
+        f = self.filtered[:3] - self.tare[:3]
+        f[2] -= self.payload_n
+        return f
 
     @property
     def force_n(self) -> float:

@@ -90,11 +90,7 @@ class SafetyEvent:
     detail: str = ""
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        d["value"] = round(d["value"], 4)
-        d["limit"] = round(d["limit"], 4)
-        d["sim_time_s"] = round(d["sim_time_s"], 4)
-        return d
+        return asdict(self)
 
     def __str__(self) -> str:
         node = f" in {self.node}" if self.node else ""
@@ -298,16 +294,15 @@ class SafetyMonitor:
         return 0.0
 
     def _external_force(self, plant: "Plant", held: int | None) -> np.ndarray:
-        """External force on the hand (N, world frame): the wrist reading, tared, minus the held
-        object's weight while nothing else supports it, with the sign of a force on the robot."""
-        reading = plant.wrist.force.copy()
+        """External force on the hand (N, world frame, as a force on the robot): the wrist reading,
+        tared, minus the held object's weight while nothing else supports it."""
         weight = 0.0
         if held is not None and not self._supported(plant, held):
             weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
         # The same running median as the wrist signal, so lift-off and set-down line up with it.
         self._weights.append(weight)
-        reading[2] -= float(np.median(self._weights))
-        return -reading
+        plant.wrist.payload_n = float(np.median(self._weights))
+        return -plant.wrist.force
 
     def _supported(self, plant: "Plant", body: int) -> bool:
         for pt in p.getContactPoints(bodyA=body, physicsClientId=plant.client):
