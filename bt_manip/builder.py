@@ -7,6 +7,7 @@ builder decides from the registry's ``motion`` flag, not from the task.
 
 from __future__ import annotations
 
+import copy
 import itertools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -150,6 +151,8 @@ def build_tree(
     """
     registry = registry or spec.registry or default_registry()
     b = Builder(spec, registry)
+    for key, value in spec.blackboard.items():  # the task's initial blackboard values
+        py_trees.blackboard.Blackboard.set(f"{b.run.namespace}/{key}", copy.deepcopy(value))
     root = b.build(spec.tree)
     tree = py_trees.trees.BehaviourTree(root)
     tree.bt_run = b.run  # type: ignore[attr-defined]

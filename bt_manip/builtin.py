@@ -30,6 +30,7 @@ def register_builtins(reg: Registry) -> None:
     reg.register("success", logic.SuccessSpec, logic.Success)
     reg.register("failure", logic.FailureSpec, logic.Failure)
     reg.register("running", logic.RunningSpec, logic.Running)
+    reg.register("set_value", logic.SetValueSpec, logic.SetValue)
     # conditions
     reg.register("object_in_gripper", object_in_gripper.ObjectInGripperSpec, object_in_gripper.ObjectInGripper)
     reg.register("human_clear", human_clear.HumanClearSpec, human_clear.HumanClear)
