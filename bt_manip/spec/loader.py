@@ -75,6 +75,8 @@ def _is_list_field(model: type[NodeSpec], fname: str) -> bool:
 
 
 def _strip_note(message: str) -> str:
+    """The message without what differs between two uses of one subtree (scoped keys, use site)."""
+    message = re.sub(r" \(the key of this subtree use: [^)]*\)", "", message)
     return re.sub(r" \((?:from parameter|from the default|in subtree) .*$", "", message)
 
 
@@ -275,7 +277,8 @@ def _field_diag(node: NodeSpec, fname: str, message: str) -> Diagnostic:
     if loc is None:
         return Diagnostic(node.src, f"{node.path}.{fname}", message)
     src, bd, _ = loc
-    path = tuple(bd) + (fname,)
+    parts = tuple(int(i) if i else n for n, i in re.findall(r"(\w+)|\[(\d+)\]", fname))
+    path = tuple(bd) + parts
     return Diagnostic(src.pos(path), f"{node.path}.{fname}", message + src.note(path))
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import pydantic
@@ -135,8 +136,19 @@ def diagnostics_from(
 
     out = []
     shown_base = tuple(base if display is None else display)
-    for err in exc.errors(include_url=False):
+    errors = exc.errors(include_url=False)
+    # A misspelt key gives 'unknown key' and, for a required field, 'missing': keep only the first.
+    misspelt = set()
+    for err in errors:
+        if err["type"] == "extra_forbidden":
+            fields = _fields_at(model, tuple(err["loc"])) or []
+            close = difflib.get_close_matches(str(err["loc"][-1]), fields, n=1, cutoff=0.6)
+            if close:
+                misspelt.add(tuple(err["loc"][:-1]) + (close[0],))
+    for err in errors:
         loc = tuple(err["loc"])
+        if err["type"] == "missing" and loc in misspelt:
+            continue
         rel, complete = _resolve_loc(data, loc)
         path = tuple(base) + tuple(rel)
         shown = shown_base + tuple(rel)
