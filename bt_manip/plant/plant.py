@@ -120,9 +120,15 @@ class Plant:
         #: Bodies that belong to people (hands, arms, torsos). Speed & separation monitoring
         #: measures the distance from these to the robot and what it carries.
         self.human_body_ids: list[int] = []
+        from .human import add_humans
+
+        #: People moving in the scene (their bodies are in human_body_ids).
+        self.humans = add_humans(self)
         labels = {o.body: (o.name, o.category) for o in self.objects.values()}
         labels[self.table] = ("table", "table")
         labels[self.robot] = ("robot", "robot")
+        for h in self.humans:
+            labels.update({b: (h.spec.name, "person") for b in h.bodies})
         self.partner = None
         if self.spec.handover_partner is not None:
             from .handover_partner import HandoverPartner
