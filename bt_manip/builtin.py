@@ -9,6 +9,7 @@ from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
+from .safety import reset as safety_reset
 from .skills import approach, close_gripper, detect_object, lift, open_gripper, plan_grasp, retreat
 
 
@@ -43,6 +44,7 @@ def register_builtins(reg: Registry) -> None:
     reg.register("open_gripper", open_gripper.OpenGripperSpec, open_gripper.OpenGripper, motion=True)
     reg.register("lift", lift.LiftSpec, lift.Lift, motion=True)
     reg.register("retreat", retreat.RetreatSpec, retreat.Retreat, motion=True)
+    reg.register("reset_estop", safety_reset.ResetEstopSpec, safety_reset.ResetEstop)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)

@@ -13,6 +13,7 @@ table:
   top_height_m: 0.625
 objects:
   - name: cup
+    category: cup
     shape: cylinder
     radius_m: 0.035
     height_m: 0.10

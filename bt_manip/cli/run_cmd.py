@@ -28,6 +28,8 @@ def add_parser(sub, name):
     log.add_argument("--no-log", action="store_true", help="write no recording")
     p.add_argument("--mcap", metavar="PATH",
                    help="also write the arm's ROS 2 topics (poses, wrench, e-stop) at the control rate as MCAP")
+    p.add_argument("--trace", metavar="PATH",
+                   help="write one JSON line per tick: TCP, speed and its limit, person distance, forces, e-stop, node")
     p.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
     p.add_argument("--quiet", action="store_true", help="print only the result line")
     return p
@@ -53,6 +55,10 @@ def main(args) -> int:
         from ..log.ros2 import McapRecorder
 
         observers.append(McapRecorder(args.mcap))
+    if args.trace:
+        from ..log.trace import TraceWriter
+
+        observers.append(TraceWriter(args.trace))
     final = FinalTree()
     observers.append(final)
     report = run_task(spec, seed=args.seed, scene=args.scene, gui=args.gui, observers=observers)

@@ -11,8 +11,9 @@ distance from these to the robot.
 The path advances in sim time, one physics step at a time (the plant runs :meth:`Human.update` as a
 step hook). A reach moves the hand toward the robot's TCP and stops it ``clearance_m`` away from the
 nearest robot part (or at arm's length), holds, and pulls back. A push drives the hand ``depth_m``
-past the TCP's position at the start of the push; the hand's force limit starts low and rises at
-``force_rate_nps`` from the first contact, up to ``max_force_n``.
+past the robot's TCP or hand as they were at the start of the push, like an arm with a finite
+stiffness: against a robot that does not give way the force rises at ``force_rate_nps``, up to
+``max_force_n``; a robot that yields takes the force off.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import pybullet as p
 from pydantic import Field, model_validator
 
 from ..spec.base import Spec
+from .panda import HAND_LINK
 
 if TYPE_CHECKING:  # pragma: no cover
     from .plant import Plant
@@ -48,14 +50,17 @@ class PathStep(Spec):
 
     wait_s: float | Range | None = Field(None, description="Stand still this long (s), or a [low, high] range.")
     walk_to_m: Vec2 | None = Field(None, description="Walk to this floor point (x, y) in m.")
-    reach: Literal["tcp"] | Vec3 | None = Field(
-        None, description="Reach toward the robot's TCP ('tcp') or a world point, hold, pull back.")
-    push: Literal["tcp"] | None = Field(None, description="Push the robot's hand ('tcp'), hold, pull back.")
+    reach: Literal["tcp", "hand"] | Vec3 | None = Field(
+        None, description="Reach toward the robot's TCP ('tcp'), its hand ('hand') or a world point, "
+        "hold, pull back.")
+    push: Literal["tcp", "hand"] | None = Field(
+        None, description="Push the robot at its TCP ('tcp') or its hand ('hand'), hold, pull back.")
     speed_mps: float = Field(1.0, gt=0, le=2.5, description="Walking speed, or the hand's speed (m/s).")
     clearance_m: float = Field(0.2, ge=0.0, le=1.0, description="Reach: stop the hand this far from the robot (m).")
     hold_s: float | Range = Field(1.0, description="Reach/push: hold the hand there this long (s).")
     depth_m: float = Field(0.15, gt=0, le=0.4, description="Push: drive the hand this far past the TCP (m).")
-    force_rate_nps: float = Field(40.0, gt=0, le=1000, description="Push: rise of the hand's force limit (N/s).")
+    force_rate_nps: float = Field(40.0, gt=0, le=1000, description="Push: rise of the force against a robot that "
+                                  "does not give way (N/s).")
     max_force_n: float = Field(120.0, gt=0, le=400, description="Push: largest force of the hand (N).")
 
     @model_validator(mode="after")
@@ -95,16 +100,15 @@ def _sample(rng: np.random.Generator, v) -> float:
     return float(v)
 
 
-def _quat_z_to(d: np.ndarray) -> list[float]:
-    """Quaternion turning the z axis onto the direction ``d``."""
-    d = d / (np.linalg.norm(d) + 1e-12)
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, d))
-    if c < -0.999999:
+def _quat_z_to(d) -> list[float]:
+    """Quaternion turning the z axis onto the direction ``d`` (plain floats: this runs every step)."""
+    x, y, z = float(d[0]), float(d[1]), float(d[2])
+    n = math.sqrt(x * x + y * y + z * z) + 1e-12
+    x, y, z = x / n, y / n, z / n
+    if z < -0.999999:
         return [1.0, 0.0, 0.0, 0.0]
-    axis = np.cross(z, d)
-    s = math.sqrt((1 + c) * 2)
-    return [axis[0] / s, axis[1] / s, axis[2] / s, s / 2]
+    s = math.sqrt((1 + z) * 2)
+    return [-y / s, x / s, 0.0, s / 2]  # axis = z x d = (-y, x, 0)
 
 
 def _move_toward(cur: np.ndarray, goal: np.ndarray, step: float) -> tuple[np.ndarray, bool]:
@@ -196,9 +200,9 @@ class Human:
         return np.array([math.cos(self.yaw), math.sin(self.yaw), 0.0])
 
     def shoulder(self) -> np.ndarray:
-        f = self._facing()
-        lateral = np.array([-f[1], f[0], 0.0]) * self.side  # to the person's right (or left)
-        return np.array([self.pos[0], self.pos[1], self.shoulder_z]) + 0.2 * lateral + 0.03 * f
+        c, sn = math.cos(self.yaw), math.sin(self.yaw)
+        k = 0.2 * self.side  # to the person's right (or left), and a little forward
+        return np.array([self.pos[0] - k * sn + 0.03 * c, self.pos[1] + k * c + 0.03 * sn, self.shoulder_z])
 
     def _rest_hand(self) -> np.ndarray:
         return self.shoulder() + 0.08 * self._facing() + np.array([0.0, 0.0, -(UPPER_ARM_M + FOREARM_M) + 0.02])
@@ -215,17 +219,19 @@ class Human:
 
     def _elbow(self, s: np.ndarray, hnd: np.ndarray) -> np.ndarray:
         d = hnd - s
-        n = float(np.clip(np.linalg.norm(d), 1e-6, UPPER_ARM_M + FOREARM_M - 1e-6))
-        u = d / (np.linalg.norm(d) + 1e-12)
+        n0 = float(np.linalg.norm(d))
+        n = min(max(n0, 1e-6), UPPER_ARM_M + FOREARM_M - 1e-6)
+        u = d / (n0 + 1e-12)
         a = (UPPER_ARM_M ** 2 - FOREARM_M ** 2 + n * n) / (2 * n)
         hgt = math.sqrt(max(0.0, UPPER_ARM_M ** 2 - a * a))
-        f = self._facing()
-        hint = np.array([0.0, 0.0, -1.0]) + 0.5 * self.side * np.array([-f[1], f[0], 0.0])
-        b = hint - np.dot(hint, u) * u
-        if np.linalg.norm(b) < 1e-6:
+        c, sn = math.cos(self.yaw), math.sin(self.yaw)
+        hint = np.array([-0.5 * self.side * sn, 0.5 * self.side * c, -1.0])  # down, and outward
+        b = hint - float(hint @ u) * u
+        nb = float(np.linalg.norm(b))
+        if nb < 1e-6:
             b = np.array([0.0, 0.0, -1.0]) - u[2] * u
-        b = b / (np.linalg.norm(b) + 1e-12)
-        return s + a * u + hgt * b
+            nb = float(np.linalg.norm(b)) + 1e-12
+        return s + a * u + (hgt / nb) * b
 
     def _segment(self, body: int, a: np.ndarray, b: np.ndarray, vel: np.ndarray) -> None:
         c = self.client
@@ -304,9 +310,13 @@ class Human:
         self.yaw = math.atan2(tcp[1] - self.pos[1], tcp[0] - self.pos[0])
 
     def _goal_point(self, st: PathStep) -> np.ndarray:
-        if st.reach == "tcp" or st.push == "tcp":
+        where = st.push if st.push is not None else st.reach
+        if where == "tcp":
             return self.plant.arm.tcp_pose()[0]
-        return np.array(st.reach, dtype=float)
+        if where == "hand":
+            st_ = p.getLinkState(self.plant.robot, HAND_LINK, computeForwardKinematics=1, physicsClientId=self.client)
+            return np.array(st_[4])
+        return np.array(where, dtype=float)
 
     def _reach(self, row: dict, st: PathStep, dt: float) -> bool:
         if self.phase == "start":
@@ -330,6 +340,10 @@ class Human:
         return False
 
     def _push(self, row: dict, st: PathStep, dt: float) -> bool:
+        """The hand's target advances at ``speed_mps``; the hand follows it like a person's arm, with
+        a stiffness of force_rate / speed (N/m) on the lag, capped at ``max_force_n``. Against an
+        arm that holds still, the lag grows at the hand's speed and the force rises at
+        ``force_rate_nps``; an arm that yields faster than the hand moves takes the force off."""
         if self.phase == "start":
             self._face_robot()
             tcp = self._goal_point(st)
@@ -337,28 +351,24 @@ class Human:
             d[2] = 0.0
             d = d / (np.linalg.norm(d) + 1e-12)
             row["end"] = tcp + st.depth_m * d
-            row["contact_t"] = None
             self.phase, self.phase_t = "out", 0.0
-        force = self.hand_force_n
-        if self._touching_robot() and row["contact_t"] is None:
-            row["contact_t"] = self.phase_t
-        if row["contact_t"] is not None and self.phase != "back":
-            force = min(st.max_force_n, HAND_FREE_FORCE_N + st.force_rate_nps * (self.phase_t - row["contact_t"]))
-        if self.phase == "out":
-            new, arrived = _move_toward(self.hand_target, row["end"], st.speed_mps * dt)
-            self._set_hand(new, force)
-            if arrived:
-                self.phase = "hold"
-                row["hold_t0"] = self.phase_t
-        elif self.phase == "hold":
-            self._set_hand(self.hand_target, force)
-            if self.phase_t - row["hold_t0"] >= row["hold"]:
-                self.phase = "back"
-        elif self.phase == "back":
-            new, arrived = _move_toward(self.hand_target, self._rest_hand(), st.speed_mps * dt)
-            self._set_hand(new, HAND_FREE_FORCE_N)
-            return arrived
-        return False
+        if self.phase in ("out", "hold"):
+            if self.phase == "out":
+                new, arrived = _move_toward(self.hand_target, row["end"], st.speed_mps * dt)
+                if arrived:
+                    self.phase = "hold"
+                    row["hold_t0"] = self.phase_t
+            else:
+                new = self.hand_target
+                if self.phase_t - row["hold_t0"] >= row["hold"]:
+                    self.phase = "back"
+            lag = float(np.linalg.norm(new - self.hand_position()))
+            stiffness = st.force_rate_nps / st.speed_mps
+            self._set_hand(new, min(st.max_force_n, HAND_FREE_FORCE_N + stiffness * lag))
+            return False
+        new, arrived = _move_toward(self.hand_target, self._rest_hand(), st.speed_mps * dt)
+        self._set_hand(new, HAND_FREE_FORCE_N)
+        return arrived
 
 
 def add_humans(plant: "Plant") -> list[Human]:

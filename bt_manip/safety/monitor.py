@@ -65,10 +65,11 @@ REACTION_TIME_S = 2.0 / 240.0
 TRACKING_MARGIN = 0.95
 #: During a handover hold the arm counts as still below this TCP speed (m/s).
 HOLD_STILL_MPS = 0.02
-#: Compliance ends when the external force falls below this fraction of max_force_n.
-RELEASE_FRACTION = 0.5
-#: ... and not before the arm has yielded for this long (s).
-MIN_YIELD_S = 0.2
+#: Compliance ends once the external force has stayed below this (N, or a quarter of max_force_n
+#: if that is lower) for MIN_RELEASE_S: the push is over, not just weaker. Ending it any earlier
+#: makes the arm stiff again against a hand that still pushes, and the force jumps.
+RELEASE_FORCE_N = 5.0
+MIN_RELEASE_S = 0.2
 #: A speed above the limit by more than this (m/s) counts as a violation in the statistics.
 VIOLATION_TOL_MPS = 1e-3
 #: Bound on the speed of any point of the robot or what it carries (TCP capped at 1.0 m/s).
@@ -143,6 +144,8 @@ class SafetyMonitor:
         self._ratio = 1.0
         self._handover_latch = False
         self._comp_since = 0.0
+        self._calm_since: float | None = None
+        self._stop_cause = "human_distance"
         self._estop_body: int | None = None
         self._nearest = ""
         self._weights: deque[float] = deque(maxlen=5)
@@ -270,8 +273,8 @@ class SafetyMonitor:
                 self._ratio = u_max / speed
             cap = cap / max(1.0, self._ratio)
         cap *= TRACKING_MARGIN
-        if self.handover_hold or self._handover_latch:
-            cap = 0.0
+        if self.handover_hold or self._handover_latch or arm.impedance.active:
+            cap = 0.0  # held still for the handover; or yielding to a push instead of pressing on
         arm.speed_cap_mps = cap
         self.commanded_cap_mps = cap
         self.speed_limit_mps = max(limit, YIELD_SPEED_MPS) if arm.impedance.active else limit
@@ -403,6 +406,7 @@ class SafetyMonitor:
         t = self.plant.sim_time
         if fn > lim.estop_force_n:
             self.latch("force", fn, lim.estop_force_n, "filtered wrist force, held object's weight removed")
+        release = min(RELEASE_FORCE_N, 0.25 * lim.compliance_force_n)
         if fn > lim.compliance_force_n:
             if not imp.active:
                 imp.active = True
@@ -410,10 +414,17 @@ class SafetyMonitor:
                 self._event("compliance", "force", fn, lim.compliance_force_n,
                             f"yielding along the push ({lim.impedance}, "
                             f"K {imp.k.min():.0f}..{imp.k.max():.0f} N/m)")
-        elif imp.active and fn < RELEASE_FRACTION * lim.compliance_force_n and t - self._comp_since >= MIN_YIELD_S:
+        if not imp.active:
+            return
+        if fn >= release:
+            self._calm_since = None
+        elif self._calm_since is None:
+            self._calm_since = t
+        elif t - self._calm_since >= MIN_RELEASE_S:
             imp.active = False
-            self._event("compliance_end", "force", fn, RELEASE_FRACTION * lim.compliance_force_n,
-                        f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm")
+            self._calm_since = None
+            self._event("compliance_end", "force", fn, release,
+                        f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm over {t - self._comp_since:.2f} s")
 
     def _handover_state(self, d: float | None, speed: float) -> bool:
         """Is the distance e-stop suspended by the handover exception at this step?"""
@@ -472,11 +483,13 @@ class SafetyMonitor:
                 value = self.force_n if cause == "force" else (d if d is not None else 0.0)
                 lim = self.limits.compliance_force_n if cause == "force" else self.limits.protective_stop_distance_m
                 self._event("protective_stop", cause, value, lim, self._nearest if cause == "human_distance" else "")
+                self._stop_cause = cause
             self.protective_stop_time_s += dt
             self.stop_run_s += dt
         elif self.protective_stop:
-            self._event("resume", "human_distance", d if d is not None else self.query_distance_m,
-                        self.limits.protective_stop_distance_m, f"stopped {self.stop_run_s:.2f} s")
+            if self.estop is None:  # (an emergency stop that takes over is its own event)
+                self._event("resume", self._stop_cause, d if d is not None else self.query_distance_m,
+                            self.limits.protective_stop_distance_m, f"stopped {self.stop_run_s:.2f} s")
             self.stop_run_s = 0.0
         self.protective_stop = stopped
 

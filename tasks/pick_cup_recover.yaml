@@ -1,0 +1,27 @@
+# yaml-language-server: $schema=../task.schema.json
+task: pick_cup_recover
+description: >
+  pick_cup that rides out an emergency stop: after a stop it waits until the cause is gone (a
+  person back beyond 0.3 m, the push over, the link free), resets the stop and tries again, at
+  most three times in all. Run it with a person in the scene:
+  bt-run tasks/pick_cup_recover.yaml --scene sim/table_cup_push.yaml
+scene: ../sim/table_cup.yaml
+safety: {max_force_n: 40}
+tree:
+  retry:
+    attempts: 3
+    child:
+      selector:
+        on_failure: [ESTOP]
+        children:
+          - sequence:
+              - detect_object: {target: cup, output: "{cup}"}
+              - plan_grasp:    {object: "{cup}", output: "{grasps}"}
+              - approach:      {grasp: "{grasps}", standoff_m: 0.10}
+              - close_gripper: {max_force_n: 20}
+              - lift:          {height_m: 0.15}
+          - sequence:
+              - reset_estop: {timeout_s: 60}
+              - failure: {}
+success:
+  - object_lifted: {object: cup, min_height_m: 0.10}
