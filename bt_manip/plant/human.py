@@ -54,7 +54,8 @@ class PathStep(Spec):
         None, description="Reach toward the robot's TCP ('tcp'), its hand ('hand') or a world point, "
         "hold, pull back.")
     push: Literal["tcp", "hand"] | None = Field(
-        None, description="Push the robot at its TCP ('tcp') or its hand ('hand'), hold, pull back.")
+        None, description="Push the robot at its TCP ('tcp') or the middle of its hand ('hand'), hold, "
+        "pull back.")
     speed_mps: float = Field(1.0, gt=0, le=2.5, description="Walking speed, or the hand's speed (m/s).")
     clearance_m: float = Field(0.2, ge=0.0, le=1.0, description="Reach: stop the hand this far from the robot (m).")
     hold_s: float | Range = Field(1.0, description="Reach/push: hold the hand there this long (s).")
@@ -313,9 +314,9 @@ class Human:
         where = st.push if st.push is not None else st.reach
         if where == "tcp":
             return self.plant.arm.tcp_pose()[0]
-        if where == "hand":
+        if where == "hand":  # the middle of the hand, below the wrist's force sensor
             st_ = p.getLinkState(self.plant.robot, HAND_LINK, computeForwardKinematics=1, physicsClientId=self.client)
-            return np.array(st_[4])
+            return 0.5 * (np.array(st_[4]) + self.plant.arm.tcp_pose()[0])
         return np.array(where, dtype=float)
 
     def _reach(self, row: dict, st: PathStep, dt: float) -> bool:
@@ -351,7 +352,14 @@ class Human:
             d[2] = 0.0
             d = d / (np.linalg.norm(d) + 1e-12)
             row["end"] = tcp + st.depth_m * d
-            self.phase, self.phase_t = "out", 0.0
+            row["pre"] = self._clamp_reach(tcp - 0.25 * d)  # level with the goal, in front of it
+            self.phase, self.phase_t = "pre", 0.0
+        if self.phase == "pre":  # raise the hand to the height of the push first
+            new, arrived = _move_toward(self.hand_target, row["pre"], st.speed_mps * 2 * dt)
+            self._set_hand(new, HAND_FREE_FORCE_N)
+            if arrived:
+                self.phase = "out"
+            return False
         if self.phase in ("out", "hold"):
             if self.phase == "out":
                 new, arrived = _move_toward(self.hand_target, row["end"], st.speed_mps * dt)

@@ -30,6 +30,8 @@ ARM_JOINTS = list(range(7))
 HAND_JOINT = 8  # panda_hand_joint (fixed): carries the wrist force/torque sensor
 FINGER_JOINTS = (9, 10)
 TCP_LINK = 11  # panda_grasptarget, 0.105 m out from the hand frame
+#: Links whose origins bound how fast the arm sweeps: elbow (3, 4), wrist (5, 6), hand, TCP.
+SWEEP_LINKS = [3, 4, 5, 6, 8, 11]
 HAND_LINK = 8
 #: A comfortable "ready" configuration with the gripper pointing down, in front of the base.
 Q_HOME = (0.0, -0.30, 0.0, -2.20, 0.0, 1.90, 0.785)
@@ -209,6 +211,12 @@ class KinematicModel:
         st = p.getLinkState(self.body, TCP_LINK, computeForwardKinematics=1, physicsClientId=self.client)
         return np.array(st[4]), np.array(st[5])
 
+    def points(self, q) -> np.ndarray:
+        """World positions of the links that sweep the most (elbow to TCP) at configuration ``q``."""
+        self.set_q(q)
+        sts = p.getLinkStates(self.body, SWEEP_LINKS, computeForwardKinematics=1, physicsClientId=self.client)
+        return np.array([s[4] for s in sts])
+
     def solve(self, pos, orn, seed_q, iterations: int = 60) -> tuple[np.ndarray, float, float]:
         """Iterated IK from ``seed_q``; returns (q, position error m, orientation error rad)."""
         q = np.array(seed_q, dtype=float)
@@ -328,6 +336,19 @@ class Panda:
         for j in range(p.getNumJoints(self.body, physicsClientId=self.client)):
             names[j] = p.getJointInfo(self.body, j, physicsClientId=self.client)[12].decode()
         return names
+
+    @property
+    def path_speed_mps(self) -> float:
+        """Speed the current move is commanded at now: the path speed of a Cartesian move, the
+        fastest link's speed of a joint move; 0 when nothing moves."""
+        if self.halted:
+            return 0.0
+        if self.motion is not None and self.motion.state == "running":
+            return float(self.motion.v)
+        jm = self.joint_motion
+        if jm is not None and jm["state"] == "running":
+            return float(jm["rate"] * jm.get("v_full", 0.0))
+        return 0.0
 
     @property
     def paused(self) -> bool:
@@ -462,10 +483,12 @@ class Panda:
             return jm["q0"] + u * (jm["q1"] - jm["q0"])
 
         t = jm["t"]
-        # TCP speed this move would have at full rate, on the kinematic copy.
-        p0, _ = self.kin.fk(q_at(t))
-        p1, _ = self.kin.fk(q_at(min(jm["T"], t + dt)))
-        v_full = float(np.linalg.norm(p1 - p0)) / dt
+        # Fastest link speed (elbow, wrist, hand, TCP) this move would have at full rate, on the
+        # kinematic copy: a joint move may swing the elbow faster than the TCP moves.
+        p0 = self.kin.points(q_at(t))
+        p1 = self.kin.points(q_at(min(jm["T"], t + dt)))
+        v_full = float(np.max(np.linalg.norm(p1 - p0, axis=1))) / dt
+        jm["v_full"] = v_full
         target = 1.0 if v_full < 1e-6 else min(1.0, self.speed_cap_mps / v_full)
         span = max(v_full, 0.05)
         if target < jm["rate"]:

@@ -53,7 +53,7 @@ from typing import TYPE_CHECKING, Iterable
 import numpy as np
 import pybullet as p
 
-from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_MPS, ImpedanceParams
+from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, TCP_LINK, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_MPS, ImpedanceParams
 from .limits import SafetySpec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -76,6 +76,10 @@ VIOLATION_TOL_MPS = 1e-3
 ROBOT_POINT_SPEED_BOUND_MPS = 1.5
 #: Every person-robot pair is measured at least this often, even when it cannot be the nearest.
 REFRESH_S = 0.1
+#: Links below the wrist's force sensor: the hand, the fingers and the TCP frame. During a handover
+#: a person may touch these (the force rules govern); anywhere else a touch is a collision, since
+#: the wrist sensor would not feel it.
+SENSED_LINKS = frozenset({HAND_LINK, FINGER_JOINTS[0], FINGER_JOINTS[1], TCP_LINK})
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
 
@@ -269,8 +273,9 @@ class SafetyMonitor:
             closing = (self.limits.human_speed_mps * t_stop + v_now * REACTION_TIME_S
                        + v_now * v_now / (2 * STOP_DECEL_MPS2))
             cap = self.speed_limit(d - closing)
-            if speed > 0.02:
-                self._ratio = u_max / speed
+            v_path = arm.path_speed_mps
+            if v_path > 0.01:  # how fast a point moves toward the person per m/s of commanded speed
+                self._ratio = u_max / v_path
             cap = cap / max(1.0, self._ratio)
         cap *= TRACKING_MARGIN
         if self.handover_hold or self._handover_latch or arm.impedance.active:
@@ -298,20 +303,26 @@ class SafetyMonitor:
 
     def _external_force(self, plant: "Plant", held: int | None) -> np.ndarray:
         """External force on the hand (N, world frame, as a force on the robot): the wrist reading,
-        tared, minus the held object's weight while nothing else supports it."""
-        weight = 0.0
-        if held is not None and not self._supported(plant, held):
+        tared, minus the part of the held object's weight that the hand carries.
+
+        The weight comes from the object model; the part the hand carries is the weight less what a
+        support (the table, a tray) still bears, so that lift-off and set-down do not look like a
+        push. The compensation goes through the same running median as the wrist signal."""
+        carried = 0.0
+        if held is not None:
             weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
-        # The same running median as the wrist signal, so lift-off and set-down line up with it.
-        self._weights.append(weight)
+            carried = max(0.0, weight - self._support_force(plant, held))
+        self._weights.append(carried)
         plant.wrist.payload_n = float(np.median(self._weights))
         return -plant.wrist.force
 
-    def _supported(self, plant: "Plant", body: int) -> bool:
+    def _support_force(self, plant: "Plant", body: int) -> float:
+        """Vertical force (N) that bodies other than the robot and people exert on ``body``."""
+        up = 0.0
         for pt in p.getContactPoints(bodyA=body, physicsClientId=plant.client):
             if pt[2] != plant.robot and pt[2] not in plant.human_body_ids:
-                return True
-        return False
+                up += pt[9] * pt[7][2]  # the normal on B (the support) points toward A (the object)
+        return max(0.0, up)
 
     def _separation(self, plant: "Plant", held: int | None) -> tuple[float | None, list]:
         """Nearest person-robot distance, with exact minimum and few queries.
@@ -436,7 +447,7 @@ class SafetyMonitor:
             return False
         return speed < HOLD_STILL_MPS or self.plant.arm.impedance.active
 
-    def _allowed_contacts(self, plant: "Plant", held: int | None, exempt: bool) -> set[int]:
+    def _allowed_contacts(self, plant: "Plant", held: int | None) -> set[int]:
         objs = set(self.grasp_targets)
         if held is not None:
             objs.add(held)
@@ -446,8 +457,6 @@ class SafetyMonitor:
             for pt in p.getContactPoints(bodyA=b, physicsClientId=plant.client):
                 if pt[2] != plant.robot and pt[2] not in humans:
                     allowed.add(pt[2])  # the surface it rests on
-        if exempt:
-            allowed |= humans
         return allowed
 
     def _collision_rules(self, plant: "Plant", held: int | None, exempt: bool) -> None:
@@ -461,9 +470,12 @@ class SafetyMonitor:
             if body == plant.robot or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
                 continue
             if allowed is None:
-                allowed = self._allowed_contacts(plant, held, exempt)
+                allowed = self._allowed_contacts(plant, held)
+                humans = set(plant.human_body_ids)
             if body in allowed:
                 continue
+            if exempt and body in humans and pt[3] in SENSED_LINKS:
+                continue  # a handover: the person's hand on the hand, where the wrist senses force
             hits[(pt[3], body)] = hits.get((pt[3], body), 0.0) + float(pt[9])
         if hits:
             (link, body), force = max(hits.items(), key=lambda kv: kv[1])

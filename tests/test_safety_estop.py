@@ -1,0 +1,104 @@
+"""Collision detection and the emergency stop: latched, the arm holds, every running motion fails
+with ESTOP, exit code 3, the event in the report; reset only once the cause is gone."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+
+import numpy as np
+import pytest
+
+import bt_manip
+from bt_manip.log.trace import read_trace
+from bt_manip.runner import run_task
+
+from .conftest import ROOT, SIM, TASKS, run_cli
+from .safety_helpers import PICK, StepProbe, indent
+
+PLUGIN = ROOT / "tests" / "safety_plugin.py"
+
+
+def test_obstacle_collision_estop_from_the_command_line(tmp_path):
+    report_path, trace_path = tmp_path / "r.json", tmp_path / "t.jsonl"
+    r = run_cli("run", "tasks/pick_cup.yaml", "--scene", "sim/table_cup_obstacle.yaml", "--no-log",
+                "--report", str(report_path), "--trace", str(trace_path))
+    assert r.returncode == 3, r.stdout + r.stderr
+    rep = json.loads(report_path.read_text())
+    s = rep["safety"]
+    assert s["estop"] is True and rep["exit_code"] == 3
+    (ev,) = [e for e in s["events"] if e["kind"] == "estop"]
+    assert ev["cause"] == "collision" and ev["value"] > 0 and ev["node"] == "tree.sequence[2].approach"
+    assert "panda_" in ev["detail"] and "touched obstacle" in ev["detail"] and " N" in ev["detail"]
+    assert rep["failure"]["reason"] == "ESTOP" and "collision" in rep["failure"]["message"]
+    for key in ("estop", "events", "max_tcp_speed_mps", "peak_force_n", "min_human_distance_m"):
+        assert key in s
+    trace = read_trace(trace_path)
+    assert len(trace) == rep["ticks"] and trace[-1]["estop"] is True and trace[0]["estop"] is False
+    assert trace[-1]["human_distance_m"] is None  # nobody in this scene
+    assert "ESTOP" in r.stdout
+
+
+def test_estop_fails_every_running_motion_and_the_arm_holds(write_task):
+    t = write_task(textwrap.dedent(f"""\
+        task: two_motions
+        scene: {SIM}/table_cup_obstacle.yaml
+        plugins: [{PLUGIN}]
+        tree:
+          sequence:
+            - selector:
+                on_failure: [ESTOP]
+                children:
+                  - parallel:
+                      policy: success_on_all
+                      children:
+                        - sequence:
+        """) + indent(PICK, 16)
+        + " " * 16 + "- hold_still: {}\n"
+        + " " * 10 + "- reset_estop: {timeout_s: 1.0}\n")
+    probe = StepProbe()
+    r = run_task(bt_manip.load_task(t), seed=0, observers=[probe])
+    assert r["exit_code"] == 3
+    estop_fails = {f["node"] for f in r["failures"] if f["reason"] == "ESTOP"}
+    assert any(n.endswith("approach") for n in estop_fails) and any(n.endswith("hold_still") for n in estop_fails)
+    # reset_estop waited 1 s and gave up: the finger still touches the bar. (The report's failure
+    # is the latched stop itself.)
+    f = r["failures"][-1]
+    assert f["reason"] == "ESTOP_NOT_CLEARED" and "still touching obstacle" in f["message"]
+    assert r["failure"]["reason"] == "ESTOP"
+    # Stop category 2: from the stop on the arm holds where it was.
+    ev = next(e for e in r["safety"]["events"] if e["kind"] == "estop")
+    after = np.array([row["tcp"] for row in probe.rows if row["t"] > ev["sim_time_s"]])
+    assert len(after) > 200
+    assert np.linalg.norm(after - after[0], axis=1).max() < 0.002
+
+
+def test_reset_after_the_cause_is_gone_and_exit_code_0(tmp_path):
+    """pick_cup_recover in the push scene: the hand comes within 0.1 m (latched stop), pushes the held
+    arm (it yields, the force stays under 60 N), leaves; the tree resets the stop once the person is
+    back beyond 0.3 m, tries again and lifts the cup. A reset-and-succeed run exits 0."""
+    probe = StepProbe()
+    r = run_task(bt_manip.load_task(TASKS / "pick_cup_recover.yaml"), seed=0, scene=SIM / "table_cup_push.yaml",
+                 observers=[probe])
+    assert r["exit_code"] == 0 and r["success"], r["failure"]
+    s = r["safety"]
+    assert s["estop"] is False and s["estop_resets"] == 1
+    kinds = [e["kind"] for e in s["events"]]
+    estop, reset = s["events"][kinds.index("estop")], s["events"][kinds.index("reset")]
+    assert estop["cause"] == "human_distance" and reset["cause"] == "human_distance"
+    assert "compliance" in kinds[kinds.index("estop"):kinds.index("reset")]  # yielded while stopped
+    assert s["peak_force_n"] <= 60.0
+    # Reset only once the cause was gone: nobody within 0.3 m at the reset, and someone within
+    # 0.3 m for a good while before it, when it was not reset.
+    at = min(probe.rows, key=lambda row: abs(row["t"] - reset["sim_time_s"]))
+    assert at["d"] is None or at["d"] >= 0.3
+    waiting = [row for row in probe.rows if estop["sim_time_s"] < row["t"] < reset["sim_time_s"]]
+    assert all(row["estop"] for row in waiting)
+    assert sum(1 for row in waiting if row["d"] is not None and row["d"] < 0.3) > 240
+    assert any(f["reason"] == "ESTOP" for f in r["failures"])
+
+
+def test_reset_estop_without_a_stop_succeeds_at_once(write_task):
+    t = write_task(f"task: r\nscene: {SIM}/table_cup.yaml\ntree:\n  reset_estop: {{}}\n")
+    r = run_task(bt_manip.load_task(t))
+    assert r["exit_code"] == 0 and r["ticks"] == 1
