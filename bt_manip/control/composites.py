@@ -69,7 +69,9 @@ class ParallelSpec(CompositeSpec):
     ``synchronise: true`` children that already succeeded are not ticked again.
     """
 
-    policy: Literal["success_on_all", "success_on_one"] = "success_on_all"
+    policy: Literal["success_on_all", "success_on_one"] = Field(
+        "success_on_all", description="success_on_all: SUCCESS when every child has succeeded; "
+        "success_on_one: SUCCESS when one has.")
     synchronise: bool = Field(True, description="Skip children that already succeeded (success_on_all only).")
 
 

@@ -68,6 +68,9 @@ class Broken(NodeSpec):
     def bb_reads(self) -> dict[str, str]:
         return {}
 
+    def children_specs(self) -> tuple[NodeSpec, ...]:
+        return tuple(self._keys.get("children", ()))
+
 
 def _is_list_field(model: type[NodeSpec], fname: str) -> bool:
     ann = model.model_fields[fname].annotation
@@ -102,7 +105,8 @@ class _Parser:
         for d in ds:
             self.add(d)
 
-    def broken(self, src: Src, dpath: Path_, ipath: Path_, pos: SourcePos, body: Any, model=None) -> Broken:
+    def broken(self, src: Src, dpath: Path_, ipath: Path_, pos: SourcePos, body: Any, model=None,
+               children: tuple[NodeSpec, ...] = ()) -> Broken:
         """A placeholder that writes the keys the broken node's body names in its write fields."""
         writes = []
         if isinstance(body, dict):
@@ -111,7 +115,7 @@ class _Parser:
                 if isinstance(v, str) and _KEY.match(v) and (fields is None or fields.get(k) == "write"):
                     writes.append(src.scope_at(tuple(dpath) + (k,)) + bb_key(v))
         b = Broken().placed("?", pos, format_path(ipath))
-        b._keys = {"writes": tuple(writes)}
+        b._keys = {"writes": tuple(writes), "children": tuple(children)}
         return b
 
     # -- nodes ---------------------------------------------------------------------------------
@@ -177,7 +181,11 @@ class _Parser:
             if list_form:  # list-form children have no 'children' segment in the file
                 diags = [Diagnostic(d.pos, d.path.replace(f"{kind}.children", kind), d.message) for d in diags]
             self.add_all(diags)
-            return self.broken(src, bd, bi, kind_pos, body, model)
+            kids: list[NodeSpec] = []  # the children that parsed still take part in the checks
+            for fname in model.node_fields:
+                v = values.get(fname)
+                kids.extend(v if isinstance(v, tuple) else [v] if isinstance(v, NodeSpec) else [])
+            return self.broken(src, bd, bi, kind_pos, body, model, tuple(kids))
         keys = {}
         for fname in model.bb_fields():
             value = getattr(spec, fname)

@@ -1,0 +1,149 @@
+"""The error catalogue: every kind of bad input is exit code 2, ``file:line:col``, no traceback, and
+nothing runs (no report, no recording). Each case runs ``bt run`` in-process on a fresh file."""
+
+from __future__ import annotations
+
+import textwrap
+import time
+
+import pytest
+
+from bt_manip.cli.main import main
+
+from .conftest import ROOT, SIM
+
+CASES = {
+    "duplicate_key": (
+        {"t.yaml": "task: a\ntree: success\ntask: b\n"},
+        ["{d}/t.yaml:3:1: task: duplicate key 'task' (first defined at line 1)"],
+    ),
+    "unknown_top_key": (
+        {"t.yaml": "task: a\ntick_hzz: 10\ntree: success\n"},
+        ["{d}/t.yaml:2:1: tick_hzz: unknown key 'tick_hzz' (did you mean 'tick_hz'?)"],
+    ),
+    "unknown_field": (
+        {"t.yaml": "task: a\ntree:\n  retry: {attemps: 2, child: success}\n"},
+        ["{d}/t.yaml:3:11: tree.retry.attemps: unknown key 'attemps' (did you mean 'attempts'?)"],
+    ),
+    "unknown_kind": (
+        {"t.yaml": "task: a\ntree:\n  sequence: [succes]\n"},
+        ["{d}/t.yaml:3:14: tree.sequence[0].succes: unknown node kind 'succes' (did you mean 'success'?)"],
+    ),
+    "wrong_type": (
+        {"t.yaml": "task: a\ntree:\n  repeat: {count: twice, child: success}\n"},
+        ["{d}/t.yaml:3:19: tree.repeat.count: expected an integer (got 'twice')"],
+    ),
+    "out_of_range": (
+        {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
+        ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 (got -1)"],
+    ),
+    "missing_scene": (
+        {"t.yaml": "task: a\nscene: ../nowhere.yaml\ntree: success\n"},
+        ["{d}/t.yaml:2:8: scene: scene file not found: ../nowhere.yaml (tried {p}/nowhere.yaml)"],
+    ),
+    "missing_include": (
+        {"t.yaml": "task: a\ninclude: [lib/x.yaml]\ntree: success\n"},
+        ["{d}/t.yaml:2:11: include[0]: include file not found: lib/x.yaml (tried {d}/lib/x.yaml)"],
+    ),
+    "missing_plugin": (
+        {"t.yaml": "task: a\nplugins: [p.py]\ntree: success\n"},
+        ["{d}/t.yaml:2:11: plugins[0]: plugin file not found: p.py (tried {d}/p.py)"],
+    ),
+    "yaml_syntax": (
+        {"t.yaml": "task: a\ntree: {sequence: [success\n"},
+        ["{d}/t.yaml:3:1: YAML syntax error: expected ',' or ']', but got '<stream end>'"],
+    ),
+    "yaml_syntax_in_include": (
+        {"t.yaml": "task: a\ninclude: [lib.yaml]\ntree: success\n", "lib.yaml": "subtrees:\n  a: {tree: [x\n"},
+        ["{d}/lib.yaml:3:1: YAML syntax error: expected ',' or ']', but got '<stream end>'"],
+    ),
+    "empty_file": ({"t.yaml": "# nothing here\n"}, ["{d}/t.yaml:1:1: file is empty"]),
+    "root_not_mapping": (
+        {"t.yaml": "- task: a\n"},
+        ["{d}/t.yaml:1:1: the top level of a task file must be a mapping with keys 'task', 'tree', ..."],
+    ),
+    "python_tag": (
+        {"t.yaml": "task: a\ntree: !!python/object/apply:os.system [\"touch {d}/pwned\"]\n"},
+        ["{d}/t.yaml:2:7: tree: YAML tag 'tag:yaml.org,2002:python/object/apply:os.system' is not allowed: "
+         "task files hold plain data only (quote the value if you meant a string)"],
+    ),
+    "custom_tag": (
+        {"t.yaml": "task: a\ntree:\n  lift: {height_m: !metres 0.1}\n"},
+        ["{d}/t.yaml:3:20: tree.lift.height_m: YAML tag '!metres' is not allowed"],
+    ),
+    "read_before_write": (
+        {"t.yaml": 'task: a\ntree:\n  sequence:\n    - check: {key: "{n}", value: 1}\n    - set_value: {key: "{n}", value: 1}\n'},
+        ["{d}/t.yaml:4:20: tree.sequence[0].check.key: reads blackboard key '{{n}}' that no earlier node writes"],
+    ),
+    "safety_loosened": (
+        {"t.yaml": "task: a\nsafety: {max_tcp_speed_mps: 1.5}\ntree: success\n"},
+        ["{d}/t.yaml:2:29: safety.max_tcp_speed_mps: 1.5 loosens the safety limit max_tcp_speed_mps; the largest "
+         "value allowed is 1.0 m/s"],
+    ),
+    "everything_in_one_pass": (
+        {"t.yaml": textwrap.dedent("""\
+            task: a
+            safety: {max_force_n: 70}
+            tree:
+              sequence:
+                memory: maybe
+                children:
+                  - lfit: {}
+                  - retry: {attempts: 0, child: {check: {key: "{x}", op: lt, value: [1]}}}
+                  - check: {key: "{never}", value: 1}
+            """)},
+        ["{d}/t.yaml:2:23: safety.max_force_n: 70.0 loosens the safety limit max_force_n; the largest value allowed is 50.0 N",
+         "{d}/t.yaml:5:13: tree.sequence.memory: expected true or false (got 'maybe')",
+         "{d}/t.yaml:7:9: tree.sequence.children[0].lfit: unknown node kind 'lfit' (did you mean 'lift'?)",
+         "{d}/t.yaml:8:27: tree.sequence.children[1].retry.attempts: must be >= 1 (got 0)",
+         "{d}/t.yaml:8:45: tree.sequence.children[1].retry.child.check: value must be a number, string, "
+         "true/false or null for op 'lt' (got [1])",
+         "{d}/t.yaml:9:22: tree.sequence.children[2].check.key: reads blackboard key '{{never}}' that no earlier node writes"],
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_error_catalogue(case, tmp_path, monkeypatch, capsys):
+    files, expected = CASES[case]
+    d = tmp_path / "tasks"
+    for name, text in files.items():
+        (d / name).parent.mkdir(parents=True, exist_ok=True)
+        (d / name).write_text(text.replace("{d}", str(d)))
+    monkeypatch.chdir(tmp_path)
+    report = tmp_path / "report.json"
+    code = main(["run", str(d / "t.yaml"), "--report", str(report)])
+    out, err = capsys.readouterr()
+    lines = [line for line in err.splitlines() if line.startswith("error: ")]
+    want = [f"error: {e.format(d=d, p=tmp_path)}" for e in expected]
+    assert code == 2
+    assert [line[: len(w)] for line, w in zip(lines, want)] == want and len(lines) == len(want), err
+    assert "Traceback" not in err and out == ""
+    assert not report.exists() and not (tmp_path / "runs").exists() and not (d / "pwned").exists()
+
+
+def test_alias_bomb_refused_quickly(tmp_path, capsys):
+    lines = ["a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
+    for i in range(1, 12):
+        lines.append(f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]")
+    p = tmp_path / "bomb.yaml"
+    p.write_text("\n".join(lines + ["task: bomb", "tree: success"]) + "\n")
+    t0 = time.perf_counter()
+    code = main(["validate", str(p)])
+    elapsed = time.perf_counter() - t0
+    err = capsys.readouterr().err
+    assert code == 2 and elapsed < 2.0
+    assert f"error: {p}:" in err and "more than 50000 nodes (alias bomb?); refused" in err
+
+
+def test_cli_subprocess_exit_2_for_every_file_given(tmp_path):
+    from .conftest import run_cli
+
+    good = ROOT / "tasks" / "checklist.yaml"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"task: b\nscene: {SIM}/table_cup.yaml\ntree:\n  detect_object: {{target: mug, output: '{{m}}'}}\n")
+    r = run_cli("validate", str(good), str(bad))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"ok: {good}" in r.stdout
+    assert f"error: {bad}:4:27: tree.detect_object.target: no object 'mug' in the scene" in r.stderr
+    assert "1 of 2 files are invalid" in r.stderr
