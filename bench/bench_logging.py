@@ -31,17 +31,19 @@ def _in_process(task: Path, reps: int, seeds: list[int], mcap: bool) -> dict:
 
     spec = bt_manip.load_task(task)
     run_task(spec, seed=seeds[0])  # warm caches (URDF files, imports)
-    plain, logged, with_mcap, sizes = [], [], [], []
+    plain, logged, with_mcap, sizes, cpu_plain, cpu_logged = [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(reps):
             for seed in seeds:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 run_task(spec, seed=seed)
                 plain.append(time.perf_counter() - t0)
+                cpu_plain.append(time.process_time() - c0)
                 path = Path(tmp) / f"r{rep}-{seed}.rrd"
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 run_task(spec, seed=seed, observers=[RerunRecorder(path)])
                 logged.append(time.perf_counter() - t0)
+                cpu_logged.append(time.process_time() - c0)  # all threads, rerun's writer included
                 sizes.append(path.stat().st_size)
                 if mcap:
                     from bt_manip.log.ros2 import McapRecorder
@@ -50,6 +52,7 @@ def _in_process(task: Path, reps: int, seeds: list[int], mcap: bool) -> dict:
                     run_task(spec, seed=seed, observers=[McapRecorder(Path(tmp) / f"r{rep}-{seed}.mcap")])
                     with_mcap.append(time.perf_counter() - t0)
     out = {"plain": statistics.median(plain), "logged": statistics.median(logged),
+           "cpu_plain": statistics.median(cpu_plain), "cpu_logged": statistics.median(cpu_logged),
            "size": statistics.median(sizes), "n": len(plain)}
     if with_mcap:
         out["mcap"] = statistics.median(with_mcap)
@@ -82,9 +85,12 @@ def main() -> int:
     task = Path(a.task)
     seeds = [int(s) for s in a.seeds.split(",")]
     r = _in_process(task, a.reps, seeds, a.mcap)
-    print(f"task {task.name}, {r['n']} episodes each, medians:")
+    print(f"task {task.name}, {r['n']} episodes each (alternating), medians; load average "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores:")
     print(f"  run_task  no log {r['plain']:.3f} s | rerun recording {r['logged']:.3f} s | "
           f"ratio {r['logged'] / r['plain']:.2f}x | recording {r['size'] / 1e6:.2f} MB")
+    print(f"  CPU time  no log {r['cpu_plain']:.3f} s | rerun recording {r['cpu_logged']:.3f} s | "
+          f"ratio {r['cpu_logged'] / r['cpu_plain']:.2f}x (process CPU, all threads)")
     if "mcap" in r:
         print(f"  run_task  --mcap only {r['mcap']:.3f} s | ratio {r['mcap'] / r['plain']:.2f}x")
     if a.cli_reps > 0:

@@ -180,7 +180,7 @@ def make_report(run: Run, timed_out: bool) -> dict:
     success = tree_ok and all(c["ok"] for c in criteria) and not estop
     failure = None
     if run.status == "ERROR":
-        failure = {"node": None, "reason": "EXCEPTION", "message": run.error}
+        failure = {"node": run.error_node, "reason": "EXCEPTION", "message": run.error}
     elif run.status == "INTERRUPTED":
         failure = {"node": None, "reason": "INTERRUPTED", "message": run.error}
     elif timed_out:

@@ -71,3 +71,58 @@ def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task):
     ticks = [t for t, _ in rrd.series("signals/force/wrist_n")]
     assert ticks == list(range(1, report["ticks"] + 1))
     assert list(rrd.node_statuses(report["ticks"]).values()) == ["RUNNING"]
+
+
+PLUGIN = '''\
+from py_trees.common import Status
+
+from bt_manip.skills.base import Skill
+from bt_manip.spec.base import NodeSpec
+
+
+class BoomSpec(NodeSpec):
+    """Runs for a few ticks, then raises."""
+
+
+class Boom(Skill):
+    """RUNNING for 5 ticks, then raises ZeroDivisionError; never SUCCESS or FAILURE."""
+
+    needs_plant = False
+
+    def initialise(self):
+        self.n = 0
+
+    def update(self):
+        self.n += 1
+        self.feedback_message = f"counting [{self.n}/5]"
+        if self.n > 5:
+            return 1 / 0
+        return Status.RUNNING
+
+
+def register(registry):
+    registry.register("boom", BoomSpec, Boom)
+'''
+
+
+def test_exception_in_a_plugin_is_printed_and_recorded(tmp_path, write_task):
+    (tmp_path / "boom.py").write_text(PLUGIN)
+    task = write_task("""\
+        task: boom
+        scene: {SIM}/table_cup.yaml
+        plugins: [boom.py]
+        tree:
+          sequence:
+            - success: {}
+            - boom: {}
+        """)
+    rrd_path = tmp_path / "b.rrd"
+    r = run_cli("run", str(task), "--rerun", str(rrd_path))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "exception: tree.sequence[1].boom: ZeroDivisionError: division by zero" in r.stdout
+    assert "boom.py" in r.stdout and "return 1 / 0" in r.stdout  # where it raised
+    assert f"recording: {rrd_path}" in r.stdout
+    rrd = read_recording(rrd_path)
+    assert rrd.node_statuses(5)["tree.sequence[1].boom"] == "RUNNING"  # raised during tick 6
+    assert rrd.node_statuses(6)["tree.sequence[1].boom"] == "EXCEPTION"
+    assert "ZeroDivisionError" in rrd.texts("log/events")[-1][2]

@@ -82,6 +82,9 @@ def test_forces_and_speeds_are_recorded_per_tick(pick_run):
     speed = [v for _, v in rrd.series("signals/speed/tcp_mps")]
     assert 0.05 < max(speed) <= report["safety"]["max_tcp_speed_mps"] + 1e-6
     assert {v for _, v in rrd.series("signals/force/limit_n")} == {40.0}
+    sim_ns = [t for t, _ in rrd.series("signals/force/wrist_n", timeline="sim_time")]
+    assert sim_ns[-1] == pytest.approx(report["sim_time_s"] * 1e9, abs=1e6)
+    assert np.allclose(np.diff(sim_ns), 1e9 / 30, atol=1e6)  # one row per tick at 30 Hz
 
 
 def test_scene_moves_with_the_robot(pick_run):

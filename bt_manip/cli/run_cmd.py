@@ -77,21 +77,36 @@ class FinalTree:
         pass
 
     def on_end(self, run, report: dict) -> None:
-        self.text = status_tree(run.tree.root)
+        lines = status_tree(run.tree.root).split("\n")
+        node = getattr(run, "error_node", None)
+        if node:  # status_tree prints the nodes depth-first, one line each, like walk()
+            from ..log.tree_log import walk
+
+            for i, (nid, *_rest) in enumerate(walk(run.tree.root)):
+                if nid == node and i < len(lines):
+                    lines[i] = "[EXC ]" + lines[i][6:].split("  | ")[0] + "  <- EXCEPTION"
+        self.text = "\n".join(lines)
         if run.error:
-            where = f" in {run.error_node}" if getattr(run, "error_node", None) else ""
-            self.text += f"\n\nexception{where}: {run.error}"
+            self.text += f"\n\nexception: {run.error}"
             trace = getattr(run, "error_trace", None)
             if trace:
                 self.text += "\n" + _trace_tail(trace)
 
 
-def _trace_tail(trace: str, frames: int = 3) -> str:
-    """The last few frames of a traceback (where the skill or plugin raised), indented."""
+def _trace_tail(trace: str, frames: int = 2) -> str:
+    """Where a skill or plugin raised: the frames below the last py_trees frame (at most ``frames``)."""
     lines = trace.rstrip().splitlines()
     starts = [i for i, ln in enumerate(lines) if ln.lstrip().startswith("File ")]
-    keep = lines[starts[-frames]:] if len(starts) >= frames else lines[1:]
-    return "\n".join("  " + ln for ln in keep)
+    lib = [i for i in starts if "py_trees" in lines[i]]
+    ours = [i for i in starts if not lib or i > lib[-1]]
+    if not ours:
+        return "\n".join("  " + ln for ln in lines[-3:])
+    keep = []
+    for i in ours[-frames:]:
+        end = next((j for j in starts if j > i), len(lines) - 1)
+        keep += lines[i:end]
+    keep.append(lines[-1])
+    return "\n".join("  " + ln.rstrip() for ln in keep)
 
 
 def _print_result(report: dict, args) -> None:

@@ -45,6 +45,7 @@ class ColumnBatch:
     def __init__(self, rec: rr.RecordingStream):
         self.rec = rec
         self._rows: dict[str, _Rows] = {}
+        self._index_cache: dict = {}
 
     def _add(self, entity: str, make, tick: int, t: float, value) -> None:
         rows = self._rows.get(entity)
@@ -69,15 +70,24 @@ class ColumnBatch:
     def __len__(self) -> int:
         return sum(len(r.rows) for r in self._rows.values())
 
+    def _index(self, ticks: tuple, times: tuple) -> list:
+        """The two time columns; entities sampled on the same ticks share them."""
+        key = (ticks[0], ticks[-1], len(ticks))
+        hit = self._index_cache.get(key)
+        if hit is not None and hit[0] == ticks:
+            return hit[1]
+        ns = np.round(np.asarray(times, dtype=np.float64) * 1e9).astype("timedelta64[ns]")
+        cols = [rr.TimeColumn("tick", sequence=np.asarray(ticks, dtype=np.int64)),
+                rr.TimeColumn("sim_time", duration=ns)]
+        self._index_cache[key] = (ticks, cols)
+        return cols
+
     def flush(self) -> None:
+        self._index_cache: dict = {}
         for entity, rows in self._rows.items():
             if not rows.rows:
                 continue
             pending = list(rows.rows)
             ticks, times, values = zip(*pending)
-            self.rec.send_columns(
-                entity,
-                indexes=[rr.TimeColumn("tick", sequence=ticks), rr.TimeColumn("sim_time", duration=times)],
-                columns=rows.make(list(values)),
-            )
+            self.rec.send_columns(entity, indexes=self._index(ticks, times), columns=rows.make(list(values)))
             del rows.rows[:len(pending)]  # only once sent: an interrupt above loses nothing

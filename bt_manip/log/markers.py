@@ -70,6 +70,8 @@ class MarkerLogger:
         self.prefix = namespace.rstrip("/") + "/"
         self.nodes = nodes
         self.last: dict[str, Any] = {}
+        self._keys: list[str] = []
+        self._n_storage = -1
 
     def _changed(self, key: str, value: Any) -> bool:
         old = self.last.get(key, _MISSING)
@@ -85,10 +87,12 @@ class MarkerLogger:
     def tick(self) -> None:
         """Log what changed; the caller has set the time."""
         storage = py_trees.blackboard.Blackboard.storage
+        if len(storage) != self._n_storage:  # a key was added: find this run's keys again
+            self._keys = [k for k in storage if k.startswith(self.prefix)]
+            self._n_storage = len(storage)
         place = None
-        for key, value in list(storage.items()):
-            if not key.startswith(self.prefix):
-                continue
+        for key in self._keys:
+            value = storage.get(key)
             short = key[len(self.prefix):]
             grasps = grasp_list(value)
             if grasps is not None:

@@ -80,7 +80,7 @@ class _StepPeaks:
 class RerunRecorder:
     """Runner observer that writes one run to ``path`` (an ``.rrd`` file). See the module doc."""
 
-    def __init__(self, path: str | Path, *, keep: str = "all", flush_every: int = 15,
+    def __init__(self, path: str | Path, *, keep: str = "all", flush_every: int = 30,
                  full_meshes: bool = False):
         if keep not in ("all", "failures"):
             raise ValueError(f"keep must be 'all' or 'failures' (got {keep!r})")

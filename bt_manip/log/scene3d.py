@@ -22,7 +22,6 @@ import functools
 import os
 from dataclasses import dataclass, field
 
-import numpy as np
 import pybullet as p
 import rerun as rr
 
@@ -60,7 +59,7 @@ def safe_part(name: str) -> str:
 class _Link:
     entity: str
     index: int  # -1 for the base
-    last: np.ndarray | None = None
+    last: tuple | None = None
 
 
 @dataclass
@@ -184,7 +183,6 @@ class SceneLogger:
         c = self.client
         batch = self.batch
         for body in self.bodies.values():
-            base = None
             states = None
             if body.link_indices:
                 states = p.getLinkStates(body.uid, body.link_indices, computeForwardKinematics=1,
@@ -192,18 +190,18 @@ class SceneLogger:
             k = 0
             for link in body.links:
                 if link.index < 0:
-                    if base is None:
-                        bpos, born = p.getBasePositionAndOrientation(body.uid, physicsClientId=c)
-                        base = p.multiplyTransforms(bpos, born, *body.base_inertial_inv)
-                    pose = np.array((*base[0], *base[1]))
+                    bpos, born = p.getBasePositionAndOrientation(body.uid, physicsClientId=c)
+                    pos, orn = p.multiplyTransforms(bpos, born, *body.base_inertial_inv)
                 else:
                     st = states[k]
                     k += 1
-                    pose = np.array((*st[4], *st[5]))
-                if link.last is not None and np.max(np.abs(pose - link.last)) < MOVE_EPS:
+                    pos, orn = st[4], st[5]
+                pose = (*pos, *orn)
+                last = link.last
+                if last is not None and max(abs(a - b) for a, b in zip(pose, last)) < MOVE_EPS:
                     continue
                 link.last = pose
-                batch.transform(link.entity, tick, t, pose[:3], pose[3:])
+                batch.transform(link.entity, tick, t, pos, orn)
 
 
 def _media_type(path: str) -> str:
