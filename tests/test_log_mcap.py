@@ -100,7 +100,7 @@ def test_estop_and_force_around_it(estop_mcap):
     assert first == pytest.approx(ev["sim_time_s"] * 1e9, abs=1e6)
     forces = {t: np.linalg.norm([m.wrench.force.x, m.wrench.force.y, m.wrench.force.z])
               for t, m in msgs["/arm/force_torque"]}
-    assert forces[first] == pytest.approx(ev["value"], rel=1e-6)
+    assert forces[first] == pytest.approx(ev["value"], abs=1e-3)  # the event keeps 4 decimals
     assert max(v for t, v in forces.items() if t < first) < ev["limit"]
     # Target and command: the move's goal stays fixed while the command moves towards it.
     tz = {round(m.pose.position.z, 6) for _, m in msgs["/arm/target_pose"][:100]}

@@ -38,7 +38,7 @@ class Truth:
 
     def on_tick(self, run):
         self.status[run.tick] = {nid: n.status.name for nid, n, _, _ in walk(run.tree.root)}
-        self.force[run.tick] = run.plant.wrist.force_n
+        self.force[run.tick] = run.plant.safety.force_n
         self.tcp[run.tick] = run.plant.arm.tcp_pose()[0]
 
     def on_end(self, run, report):
@@ -81,7 +81,7 @@ def test_forces_and_speeds_are_recorded_per_tick(pick_run):
     assert max(grip) > 15.0  # the cup is held at the 20 N closing force
     speed = [v for _, v in rrd.series("signals/speed/tcp_mps")]
     assert 0.05 < max(speed) <= report["safety"]["max_tcp_speed_mps"] + 1e-6
-    assert {v for _, v in rrd.series("signals/force/limit_n")} == {40.0}
+    assert {v for _, v in rrd.series("signals/force/limit_n")} == {40.0}  # the task's max_force_n
     sim_ns = [t for t, _ in rrd.series("signals/force/wrist_n", timeline="sim_time")]
     assert sim_ns[-1] == pytest.approx(report["sim_time_s"] * 1e9, abs=1e6)
     assert np.allclose(np.diff(sim_ns), 1e9 / 30, atol=1e6)  # one row per tick at 30 Hz
@@ -168,7 +168,7 @@ def test_estop_run_carries_its_event_and_the_forces_around_it(estop_run):
     # The force that tripped it, and the limit, just before the end.
     ev = report["safety"]["events"][0]
     wrist = dict(rrd.series("signals/force/wrist_n"))
-    assert wrist[n] >= ev["value"] - 1e-6 > ev["limit"]
+    assert wrist[n] >= ev["value"] - 1e-3 > ev["limit"]
     assert dict(rrd.series("signals/force/estop_n"))[n] == pytest.approx(ev["limit"])
     assert all(wrist[t] < ev["limit"] for t in range(1, n - 5))
 
@@ -214,3 +214,29 @@ def test_keep_failures_discards_the_file_of_a_successful_run(tmp_path, write_tas
     assert RerunRecorder.for_mode("all", tmp_path / "a.rrd").keep == "all"
     with pytest.raises(ValueError, match="failures, all, none"):
         RerunRecorder.for_mode("some", tmp_path / "s.rrd")
+
+
+def test_person_distance_and_protective_stop(tmp_path):
+    from .conftest import SIM
+
+    path = tmp_path / "h.rrd"
+    report = run_task(bt_manip.load_task(TASKS / "pick_cup.yaml"), seed=0,
+                      scene=SIM / "table_cup_human_approach.yaml", observers=[RerunRecorder(path)])
+    rrd = read_recording(path)
+    ents = rrd.entities()
+    assert {"world/people/visitor/torso/base", "world/people/visitor/hand/base"} <= set(ents)
+    hand = rrd.rows("world/people/visitor/hand/base", "Transform3D:translation")
+    assert len(hand) > 20  # the person moves
+    dist = rrd.series("signals/human/distance_m")
+    assert min(v for _, v in dist) == pytest.approx(report["safety"]["min_human_distance_m"], abs=1e-3)
+    stops = [e for e in report["safety"]["events"] if e["kind"] == "protective_stop"]
+    assert stops, report["safety"]["events"]
+    texts = [t for _, _, t in rrd.texts("log/events")]
+    assert any(t.startswith("SAFETY protective_stop: human_distance") for t in texts)
+    modes = [v[0] for _, v in rrd.rows("safety/mode", "StateChange:state")]
+    assert modes[0] == "normal" and "protective_stop" in modes
+    # When the stop began, the person was at the stop distance and the arm was held (cap ~ 0).
+    t_stop = next(t for t, v in rrd.rows("safety/mode", "StateChange:state") if v == ["protective_stop"])
+    assert dict(rrd.series("signals/speed/cap_mps"))[t_stop] < 0.01
+    assert dict(rrd.series("signals/speed/limit_mps"))[t_stop] < 0.01
+    assert dict(dist)[t_stop] < 0.3 + 0.05

@@ -34,7 +34,8 @@ def default_blueprint(has_camera: bool = True) -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.GraphView(name="tree", origin="tree"),
-                rrb.StateTimelineView(name="node status", origin="status"),
+                rrb.StateTimelineView(name="node status and safety mode", origin="/",
+                                      contents=["+ status/**", "+ safety/**"]),
                 row_shares=[3, 2],
             ),
             rrb.Vertical(*middle, row_shares=[3, 1] if has_camera else None),

@@ -21,11 +21,13 @@ What is in the file (timelines ``tick`` and ``sim_time``; the default blueprint 
   moving per tick (:mod:`bt_manip.log.scene3d`); the TCP path ``world/tcp/path``, the TCP
   ``world/tcp/now`` and the goal of the current move ``world/tcp/goal``; grasp candidates, the chosen
   grasp and the place target (:mod:`bt_manip.log.markers`).
-* ``signals/force/{wrist_n,grip_n,limit_n,estop_n}``: the filtered wrist force (its peak over the
-  physics steps of the tick), the grip force, the compliance and e-stop force limits;
-  ``signals/speed/{tcp_mps,limit_mps,scale}``: TCP speed, the speed cap the monitor sets and its
-  ratio to the task's limit; ``signals/human/distance_m``: distance to the nearest person (its
-  minimum over the tick's steps), when there is one.
+* ``signals/force/{wrist_n,grip_n,limit_n,estop_n}``: the external wrist force the safety monitor
+  checks (filtered, held object's weight removed; its peak over the physics steps of the tick), the
+  grip force, the compliance and e-stop force limits; ``signals/speed/{tcp_mps,limit_mps,cap_mps,
+  scale}``: TCP speed, the limit of the separation law, the cap the monitor commands and its ratio
+  to the task's speed limit; ``signals/human/distance_m``: distance to the nearest person (its
+  minimum over the tick's steps), when someone is in range; ``safety/mode``: a state lane
+  (normal, hold, compliant, protective_stop, estop).
 * ``world/camera`` and ``world/camera/{rgb,depth,segmentation}``: the camera's pose, pinhole and
   images whenever a skill rendered a frame (:mod:`bt_manip.log.camera_log`).
 * ``log/events``: safety events (``plant.safety.events``) and node failures (``run.ctx.failures``)
@@ -58,7 +60,11 @@ _EVENT_LEVEL = {"estop": "ERROR", "protective_stop": "WARN"}
 
 
 class _StepPeaks:
-    """Plant step hook: the peak wrist force and the closest person over the steps of one tick."""
+    """Plant step hook: the peak wrist force and the closest person over the steps of one tick.
+
+    The force is the safety monitor's external force (filtered, the held object's weight removed:
+    what the force limits are checked against), or the tared sensor force without a monitor.
+    """
 
     def __init__(self):
         self.reset()
@@ -68,13 +74,30 @@ class _StepPeaks:
         self.distance_m = math.inf
 
     def __call__(self, plant) -> None:
-        f = plant.wrist.force_n
+        mon = plant.safety
+        f = mon.force_n if mon is not None and hasattr(mon, "force_n") else plant.wrist.force_n
         if f > self.force_n:
             self.force_n = f
-        mon = plant.safety
         d = getattr(mon, "human_distance_m", None) if mon is not None else None
         if d is not None and d < self.distance_m:
             self.distance_m = d
+
+
+def safety_mode(mon) -> str:
+    """'estop', 'protective_stop', 'compliant', 'hold' (handover) or 'normal'."""
+    if mon.estopped:
+        return "estop"
+    if getattr(mon, "protective_stop", False):
+        return "protective_stop"
+    if getattr(mon, "compliant", False):
+        return "compliant"
+    if getattr(mon, "handover_hold", False):
+        return "hold"
+    return "normal"
+
+
+SAFETY_MODES = {"normal": (60, 180, 75, 255), "hold": (80, 150, 230, 255), "compliant": (240, 180, 40, 255),
+                "protective_stop": (240, 120, 30, 255), "estop": (220, 50, 50, 255)}
 
 
 class RerunRecorder:
@@ -123,6 +146,7 @@ class RerunRecorder:
         self.ticks_since_flush = 0
         self.last_tcp = None
         self.last_goal = None
+        self.last_mode = None
         self.scene = None
         self.peaks = None
         if plant is not None:
@@ -234,10 +258,13 @@ class RerunRecorder:
             "signals/force/limit_n": ("compliance limit", (240, 160, 30)),
             "signals/force/estop_n": ("e-stop limit", (220, 40, 40)),
             "signals/speed/tcp_mps": ("TCP speed", (30, 110, 220)),
-            "signals/speed/limit_mps": ("speed limit", (220, 40, 40)),
-            "signals/speed/scale": ("speed scale", (140, 90, 200)),
+            "signals/speed/limit_mps": ("speed limit (separation law)", (220, 40, 40)),
+            "signals/speed/cap_mps": ("commanded speed cap", (240, 160, 30)),
+            "signals/speed/scale": ("speed scale (cap / task limit)", (140, 90, 200)),
             "signals/human/distance_m": ("distance to person", (30, 110, 220)),
         }
+        rec.log("safety/mode", rr.StateConfiguration(values=list(SAFETY_MODES), colors=list(SAFETY_MODES.values())),
+                static=True)
         for ent, (name, color) in styles.items():
             rec.log(ent, rr.SeriesLines(names=[name], colors=[color], widths=[1.5]), static=True)
         rec.log("world/tcp/path", rr.LineStrips3D.from_fields(radii=[0.002], colors=[(255, 120, 0, 255)]),
@@ -252,28 +279,30 @@ class RerunRecorder:
         arm = plant.arm
         mon = plant.safety
         peaks = self.peaks
-        force = max(peaks.force_n, plant.wrist.force_n)
-        b.scalar("signals/force/wrist_n", tick, t, force)
+        b.scalar("signals/force/wrist_n", tick, t, peaks.force_n if peaks.force_n > 0 else
+                 (mon.force_n if mon is not None else plant.wrist.force_n))
         b.scalar("signals/force/grip_n", tick, t, plant.grip_force_n())
         pos, _ = arm.tcp_pose()
         b.scalar("signals/speed/tcp_mps", tick, t, float(np.linalg.norm(arm.tcp_velocity())))
-        b.scalar("signals/speed/limit_mps", tick, t, float(arm.speed_cap_mps))
+        b.scalar("signals/speed/cap_mps", tick, t, float(arm.speed_cap_mps))
         if mon is not None:
             lim = mon.limits
-            b.scalar("signals/force/limit_n", tick, t, float(lim.max_force_n))
+            b.scalar("signals/force/limit_n", tick, t, float(getattr(lim, "compliance_force_n", lim.max_force_n)))
             estop_n = getattr(lim, "estop_force_n", None)
             if estop_n is not None:
                 b.scalar("signals/force/estop_n", tick, t, float(estop_n))
-            scale = getattr(mon, "speed_scale", None)
-            if scale is None and lim.max_tcp_speed_mps > 0:
-                scale = float(arm.speed_cap_mps) / float(lim.max_tcp_speed_mps)
-            if scale is not None:
-                b.scalar("signals/speed/scale", tick, t, float(scale))
+            b.scalar("signals/speed/limit_mps", tick, t, float(getattr(mon, "speed_limit_mps", arm.speed_cap_mps)))
+            if lim.max_tcp_speed_mps > 0:
+                b.scalar("signals/speed/scale", tick, t, float(arm.speed_cap_mps) / float(lim.max_tcp_speed_mps))
             d = peaks.distance_m
             if not math.isfinite(d):
                 d = getattr(mon, "human_distance_m", None)
             if d is not None:
                 b.scalar("signals/human/distance_m", tick, t, float(d))
+            mode = safety_mode(mon)
+            if mode != self.last_mode:
+                self.rec.log("safety/mode", rr.StateChange(state=[mode]))
+                self.last_mode = mode
         peaks.reset()
         if self.last_tcp is not None:
             b.segment("world/tcp/path", tick, t, self.last_tcp, pos)

@@ -95,12 +95,26 @@ class SceneLogger:
         if uid == plant.table:
             return "world/table", "table", TABLE_COLOR
         if uid in getattr(plant, "human_body_ids", ()):
-            raw = p.getBodyInfo(uid, physicsClientId=self.client)[1].decode() or name
-            return f"world/people/{safe_part(raw)}_{uid}", raw, PERSON_COLOR
+            raw = self._person_part(uid) or f"person_{uid}"
+            return "world/people/" + "/".join(safe_part(x) for x in raw.split("/")), raw, PERSON_COLOR
         if name in plant.objects:
             return f"world/objects/{safe_part(name)}", name, None
         raw = p.getBodyInfo(uid, physicsClientId=self.client)[1].decode() or name
         return f"world/bodies/{safe_part(raw)}_{uid}", raw, None
+
+    def _person_part(self, uid: int) -> str | None:
+        """'<name>/<part>' for a body of a person in the scene, or 'partner' for the handover partner."""
+        parts = {"torso": "torso", "upper": "upper_arm", "fore": "forearm", "hand": "hand"}
+        for h in getattr(self.plant, "humans", None) or []:
+            for attr, part in parts.items():
+                if getattr(h, attr, None) == uid:
+                    return f"{getattr(h.spec, 'name', 'person')}/{part}"
+            if uid in getattr(h, "bodies", ()):
+                return f"{getattr(h.spec, 'name', 'person')}/body_{uid}"
+        partner = getattr(self.plant, "partner", None)
+        if partner is not None and getattr(partner, "body", None) == uid:
+            return "partner/hand"
+        return None
 
     def discover(self) -> None:
         """Log the shapes of bodies not seen yet (the world may gain bodies during a run)."""
