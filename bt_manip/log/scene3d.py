@@ -22,7 +22,6 @@ import functools
 import os
 from dataclasses import dataclass, field
 
-import numpy as np
 import pybullet as p
 import rerun as rr
 
@@ -60,7 +59,7 @@ def safe_part(name: str) -> str:
 class _Link:
     entity: str
     index: int  # -1 for the base
-    last: np.ndarray | None = None
+    last: tuple | None = None
 
 
 @dataclass
@@ -96,12 +95,26 @@ class SceneLogger:
         if uid == plant.table:
             return "world/table", "table", TABLE_COLOR
         if uid in getattr(plant, "human_body_ids", ()):
-            raw = p.getBodyInfo(uid, physicsClientId=self.client)[1].decode() or name
-            return f"world/people/{safe_part(raw)}_{uid}", raw, PERSON_COLOR
+            raw = self._person_part(uid) or f"person_{uid}"
+            return "world/people/" + "/".join(safe_part(x) for x in raw.split("/")), raw, PERSON_COLOR
         if name in plant.objects:
             return f"world/objects/{safe_part(name)}", name, None
         raw = p.getBodyInfo(uid, physicsClientId=self.client)[1].decode() or name
         return f"world/bodies/{safe_part(raw)}_{uid}", raw, None
+
+    def _person_part(self, uid: int) -> str | None:
+        """'<name>/<part>' for a body of a person in the scene, or 'partner' for the handover partner."""
+        parts = {"torso": "torso", "upper": "upper_arm", "fore": "forearm", "hand": "hand"}
+        for h in getattr(self.plant, "humans", None) or []:
+            for attr, part in parts.items():
+                if getattr(h, attr, None) == uid:
+                    return f"{getattr(h.spec, 'name', 'person')}/{part}"
+            if uid in getattr(h, "bodies", ()):
+                return f"{getattr(h.spec, 'name', 'person')}/body_{uid}"
+        partner = getattr(self.plant, "partner", None)
+        if partner is not None and getattr(partner, "body", None) == uid:
+            return "partner/hand"
+        return None
 
     def discover(self) -> None:
         """Log the shapes of bodies not seen yet (the world may gain bodies during a run)."""
@@ -184,7 +197,6 @@ class SceneLogger:
         c = self.client
         batch = self.batch
         for body in self.bodies.values():
-            base = None
             states = None
             if body.link_indices:
                 states = p.getLinkStates(body.uid, body.link_indices, computeForwardKinematics=1,
@@ -192,18 +204,18 @@ class SceneLogger:
             k = 0
             for link in body.links:
                 if link.index < 0:
-                    if base is None:
-                        bpos, born = p.getBasePositionAndOrientation(body.uid, physicsClientId=c)
-                        base = p.multiplyTransforms(bpos, born, *body.base_inertial_inv)
-                    pose = np.array((*base[0], *base[1]))
+                    bpos, born = p.getBasePositionAndOrientation(body.uid, physicsClientId=c)
+                    pos, orn = p.multiplyTransforms(bpos, born, *body.base_inertial_inv)
                 else:
                     st = states[k]
                     k += 1
-                    pose = np.array((*st[4], *st[5]))
-                if link.last is not None and np.max(np.abs(pose - link.last)) < MOVE_EPS:
+                    pos, orn = st[4], st[5]
+                pose = (*pos, *orn)
+                last = link.last
+                if last is not None and max(abs(a - b) for a, b in zip(pose, last)) < MOVE_EPS:
                     continue
                 link.last = pose
-                batch.transform(link.entity, tick, t, pose[:3], pose[3:])
+                batch.transform(link.entity, tick, t, pos, orn)
 
 
 def _media_type(path: str) -> str:
