@@ -152,3 +152,31 @@ def test_show_png_without_graphviz(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "--png: graphviz 'dot' was not found on PATH; install graphviz" in r.stderr
     assert not (tmp_path / "t.png").exists()
+
+
+def _yaml_blocks(text: str) -> list[str]:
+    import re
+
+    return re.findall(r"```yaml\n(.*?)```", text, flags=re.S)
+
+
+def test_tutorial_examples_are_what_bt_does(tmp_path):
+    """The tutorial's complete task files validate, and its error listing is what bt prints."""
+    text = (ROOT / "docs" / "tutorial.md").read_text()
+    blocks = _yaml_blocks(text)
+    d = tmp_path / "tasks"
+    (d / "lib").mkdir(parents=True)
+    (tmp_path / "sim").symlink_to(ROOT / "sim")
+    (d / "lib" / "pick_place.yaml").write_text((TASKS / "lib" / "pick_place.yaml").read_text())
+    full = [b for b in blocks if b.lstrip().startswith(("# yaml-language-server", "task:"))]
+    assert len(full) >= 3
+    for i, b in enumerate(full):
+        (d / f"doc{i}.yaml").write_text(b)
+    r = run_cli("validate", *[f"tasks/doc{i}.yaml" for i in range(len(full))], cwd=tmp_path)
+    bad = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    # exactly one block is the tutorial's example of mistakes; the others are valid
+    listing = text.split("$ bt validate tasks/my_first.yaml\n", 1)[1].split("\n\n", 1)[0]
+    expected = [line.strip() for line in listing.splitlines() if line.strip().startswith("error:")]
+    wrong = next(i for i, b in enumerate(full) if "task: my_first" in b)
+    assert [line.replace(f"tasks/doc{wrong}.yaml", "tasks/my_first.yaml") for line in bad] == expected
+    assert r.stdout.count("ok: ") == len(full) - 1

@@ -307,7 +307,7 @@ def check_blackboard(tree: NodeSpec, initial: set[str]) -> list[Diagnostic]:
             if key not in written:
                 scope = key.rsplit("/", 1)[0] + "/" if "/" in key else ""
                 local = [k[len(scope):] for k in written if k.startswith(scope) and "/" not in k[len(scope):]]
-                hint = did_you_mean(key[len(scope):], local)
+                hint = did_you_mean(f"{{{key[len(scope):]}}}", [f"{{{k}}}" for k in local])
                 out.append(_field_diag(node, fname, f"reads blackboard key {_show_key(node, fname, key)} that no "
                                                     f"earlier node writes{hint}"))
         written.update(node.bb_writes().values())
