@@ -48,11 +48,14 @@ def load_cached(task_path: str):
     return spec
 
 
-def _recorder(path: Path):
-    """The observer that records one episode to ``path``."""
+def _recorder(job: EpisodeJob):
+    """The observer that records one episode (keeping the file per ``job.record``), or None."""
+    path = job.record_path()
+    if path is None:
+        return None
     from ..log.recorder import RerunRecorder
 
-    return RerunRecorder(path)
+    return RerunRecorder.for_mode(job.record, path)
 
 
 def row_from_report(report: dict, wall_time_s: float) -> dict:
@@ -95,16 +98,9 @@ def run_episode(job: EpisodeJob) -> dict:
     from ..runner import run_task
 
     spec = load_cached(job.task_path)
-    observers = []
-    rec_path = job.record_path()
-    if rec_path is not None:
-        observers.append(_recorder(rec_path))
+    recorder = _recorder(job)  # deletes its file at the end unless the mode keeps it
     t0 = time.perf_counter()  # the episode: plant, tree and run; not loading the task file
-    report = run_task(spec, seed=job.seed, scene=job.scene, observers=observers)
-    keep = rec_path is not None and (job.record == "all" or not report["success"])
-    if rec_path is not None and not keep:
-        rec_path.unlink(missing_ok=True)
-        report["log"] = None
+    report = run_task(spec, seed=job.seed, scene=job.scene, observers=[recorder] if recorder else [])
     return row_from_report(report, time.perf_counter() - t0)
 
 

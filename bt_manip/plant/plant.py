@@ -39,6 +39,14 @@ class PlantObject:
     category: str = "object"
 
 
+def median_rows(rows) -> np.ndarray:
+    """Column-wise median of a few rows: the values of ``np.median(rows, axis=0)`` at a tenth of
+    its cost (it runs at every physics step)."""
+    s = np.sort(np.array(rows), axis=0)
+    h = len(s) // 2
+    return s[h] if len(s) % 2 else (s[h - 1] + s[h]) / 2
+
+
 class WristSensor:
     """Filtered, tared wrist force/torque in the world frame.
 
@@ -66,7 +74,7 @@ class WristSensor:
             n[3:] *= 0.1
             self.raw = self.raw + n
         self.buf.append(self.raw)
-        self.filtered = np.median(np.array(self.buf), axis=0)
+        self.filtered = median_rows(self.buf)
 
     def set_tare(self) -> None:
         """Take the current filtered reading as zero (hand weight, and a held object's weight)."""

@@ -46,6 +46,7 @@ counts ``estop_resets``.
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Iterable
@@ -301,7 +302,7 @@ class SafetyMonitor:
             weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
         # The same running median as the wrist signal, so lift-off and set-down line up with it.
         self._weights.append(weight)
-        plant.wrist.payload_n = float(np.median(self._weights))
+        plant.wrist.payload_n = statistics.median(self._weights)  # np.median's value, 20x cheaper on 5 floats
         return -plant.wrist.force
 
     def _supported(self, plant: "Plant", body: int) -> bool:
