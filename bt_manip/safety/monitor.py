@@ -46,6 +46,7 @@ counts ``estop_resets``.
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Iterable
@@ -313,7 +314,7 @@ class SafetyMonitor:
             weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
             carried = max(0.0, weight - self._support_force(plant, held))
         self._weights.append(carried)
-        plant.wrist.payload_n = float(np.median(self._weights))
+        plant.wrist.payload_n = statistics.median(self._weights)  # np.median's value, 20x cheaper on 5 floats
         return -plant.wrist.force
 
     def _support_force(self, plant: "Plant", body: int) -> float:
