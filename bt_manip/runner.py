@@ -146,9 +146,9 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
             else:
                 run.ctx.clock.advance(tick_dt)
         run.status = "TIMEOUT" if timed_out else tree.root.status.name
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         run.status = "INTERRUPTED"
-        run.error = "interrupted by the user (Ctrl-C)"
+        run.error = f"interrupted ({exc})" if str(exc) else "interrupted by the user (Ctrl-C)"
     except Exception as exc:  # a skill or plugin raised: report it, keep the logs
         node = _failing_node(exc)
         run.status = "ERROR"

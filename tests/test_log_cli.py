@@ -9,6 +9,9 @@ import subprocess
 import sys
 import time
 
+import pytest
+from rerun_bindings import check_for_rrd_footer
+
 from bt_manip.log.rrd import read_recording
 
 from .conftest import ROOT, TASKS, run_cli
@@ -34,7 +37,8 @@ def test_bad_flags_are_invalid_input(tmp_path):
     assert r.returncode == 2 and "not allowed with argument" in r.stderr
 
 
-def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task, sig):
     task = write_task("""\
         task: wait_forever
         scene: {SIM}/table_cup.yaml
@@ -55,7 +59,7 @@ def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task):
             time.sleep(0.05)
         assert rrd_path.exists(), "no recording appeared while the run was going"
         time.sleep(0.3)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         out, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -64,9 +68,11 @@ def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task):
     report = json.loads(report_path.read_text())
     assert report["status"] == "INTERRUPTED" and report["log"] == str(rrd_path)
     assert report["ticks"] > 10
+    assert check_for_rrd_footer(rrd_path)  # closed properly, not cut off
     rrd = read_recording(rrd_path)
     last = rrd.texts("log/events")[-1][2]
-    assert last.startswith("FAILED: tree INTERRUPTED") and "Ctrl-C" in last
+    assert last.startswith("FAILED: tree INTERRUPTED")
+    assert ("SIGTERM" if sig == signal.SIGTERM else "Ctrl-C") in last
     # Every tick up to the interruption is there, with its status and forces.
     ticks = [t for t, _ in rrd.series("signals/force/wrist_n")]
     assert ticks == list(range(1, report["ticks"] + 1))
@@ -122,6 +128,7 @@ def test_exception_in_a_plugin_is_printed_and_recorded(tmp_path, write_task):
     assert "exception: tree.sequence[1].boom: ZeroDivisionError: division by zero" in r.stdout
     assert "boom.py" in r.stdout and "return 1 / 0" in r.stdout  # where it raised
     assert f"recording: {rrd_path}" in r.stdout
+    assert check_for_rrd_footer(rrd_path)
     rrd = read_recording(rrd_path)
     assert rrd.node_statuses(5)["tree.sequence[1].boom"] == "RUNNING"  # raised during tick 6
     assert rrd.node_statuses(6)["tree.sequence[1].boom"] == "EXCEPTION"

@@ -9,6 +9,8 @@ final tree is printed with each node's status, feedback and failure reason.
 from __future__ import annotations
 
 import datetime as _dt
+import signal
+import threading
 from pathlib import Path
 
 from ..errors import TaskError
@@ -38,7 +40,14 @@ def default_log_path(task: str, seed: int) -> Path:
     return Path("runs") / task / f"{stamp}-seed{seed}.rrd"
 
 
+def _terminate_as_interrupt(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def main(args) -> int:
+    # SIGTERM (a job scheduler, ``timeout``) ends the run like Ctrl-C: the recording is closed properly.
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     if args.seed < 0:
         raise TaskError.at(None, "--seed", f"must be >= 0 (got {args.seed})")
     spec = load_task(args.task)

@@ -281,9 +281,15 @@ class RerunRecorder:
         peaks = self.peaks
         b.scalar("signals/force/wrist_n", tick, t, peaks.force_n if peaks.force_n > 0 else
                  (mon.force_n if mon is not None else plant.wrist.force_n))
-        b.scalar("signals/force/grip_n", tick, t, plant.grip_force_n())
+        if mon is not None and hasattr(mon, "held_body"):  # the monitor found the held body this step
+            grip = max(0.0, min(arm.finger_forces())) if mon.held_body is not None else 0.0
+            speed = float(mon.tcp_speed_mps)
+        else:
+            grip = plant.grip_force_n()
+            speed = float(np.linalg.norm(arm.tcp_velocity()))
+        b.scalar("signals/force/grip_n", tick, t, grip)
         pos, _ = arm.tcp_pose()
-        b.scalar("signals/speed/tcp_mps", tick, t, float(np.linalg.norm(arm.tcp_velocity())))
+        b.scalar("signals/speed/tcp_mps", tick, t, speed)
         b.scalar("signals/speed/cap_mps", tick, t, float(arm.speed_cap_mps))
         if mon is not None:
             lim = mon.limits

@@ -29,6 +29,7 @@ STATUS_COLORS = {
     "EXCEPTION": (150, 30, 160, 255),
 }
 STATE_VALUES = ["INVALID", "RUNNING", "SUCCESS", "FAILURE", "EXCEPTION"]
+_NAMES = {s: (s.name, s.name) for s in Status}
 
 
 def node_id(node: py_trees.behaviour.Behaviour, parent: str | None) -> str:
@@ -36,11 +37,18 @@ def node_id(node: py_trees.behaviour.Behaviour, parent: str | None) -> str:
 
 
 def walk(root: py_trees.behaviour.Behaviour):
-    """(id, node, parent id, depth) in depth-first order; ids are the nodes' tree paths (stable)."""
+    """(id, node, parent id, depth) in depth-first order; ids are the nodes' tree paths (stable,
+    made unique with ``#k`` should two nodes share a path)."""
     out = []
+    seen: dict[str, int] = {}
 
     def visit(n, parent, depth):
         nid = node_id(n, parent)
+        if nid in seen:
+            seen[nid] += 1
+            nid = f"{nid}#{seen[nid]}"
+        else:
+            seen[nid] = 0
         out.append((nid, n, parent, depth))
         for c in n.children:
             visit(c, nid, depth + 1)
@@ -73,8 +81,9 @@ def tree_layout(nodes) -> list[tuple[float, float]]:
     return [(xs[nid] * 170.0, depth * 100.0) for nid, _, _, depth in nodes]
 
 
-def state_entity(i: int, node) -> str:
-    return f"status/{i:02d}_{safe_part(node.name)}"
+def state_entity(i: int, node, n: int = 100) -> str:
+    """``status/<i>_<name>``, ``i`` zero-padded so that the lanes sort in tree order."""
+    return f"status/{i:0{max(2, len(str(n - 1)))}d}_{safe_part(node.name)}"
 
 
 class TreeLogger:
@@ -85,7 +94,7 @@ class TreeLogger:
         self.nodes = walk(root)
         self.ids = [nid for nid, *_ in self.nodes]
         self.positions = tree_layout(self.nodes)
-        self.entities = [state_entity(i, n) for i, (_, n, _, _) in enumerate(self.nodes)]
+        self.entities = [state_entity(i, n, len(self.nodes)) for i, (_, n, _, _) in enumerate(self.nodes)]
         edges = [(parent, nid) for nid, _, parent, _ in self.nodes if parent is not None]
         rec.log("tree", rr.GraphEdges(edges, graph_type="directed"), static=True)
         config = rr.StateConfiguration(values=STATE_VALUES, colors=[STATUS_COLORS[v] for v in STATE_VALUES])
@@ -97,35 +106,40 @@ class TreeLogger:
         self.exception_nodes: set[str] = set()
 
     def _state(self, nid: str, node) -> tuple[str, str]:
+        """(status, label): the status name, and with the reason for a failure."""
+        status = node.status
+        if status is not Status.FAILURE:
+            if self.exception_nodes and nid in self.exception_nodes:
+                return "EXCEPTION", "EXCEPTION"
+            return _NAMES[status]
         if nid in self.exception_nodes:
             return "EXCEPTION", "EXCEPTION"
-        status = node.status.name
-        reason = getattr(node, "reason", None) if node.status == Status.FAILURE else None
-        return status, f"{status}: {reason}" if reason else status
+        reason = getattr(node, "reason", None)
+        return "FAILURE", f"FAILURE: {reason}" if reason else "FAILURE"
 
     def tick(self, tick: int, t: float, force: bool = False) -> None:
         rec = self.rec
         changed = False
-        states = []
+        last = self.last
         for i, (nid, node, _, _) in enumerate(self.nodes):
             st = self._state(nid, node)
-            states.append(st)
-            if st != self.last[i]:
+            prev = last[i]
+            if st == prev:
+                continue
+            if not changed:
                 changed = True
-                prev = self.last[i]
-                self.last[i] = st
                 rec.set_time("tick", sequence=tick)
                 rec.set_time("sim_time", duration=t)
-                rec.log(self.entities[i], rr.StateChange(state=[st[0]]))
-                fb = node.feedback_message
-                was = prev[1] if prev else "-"
-                rec.log("log/tree", rr.TextLog(f"{nid}: {was} -> {st[1]}" + (f" | {fb}" if fb else ""),
-                                               level="WARN" if st[0] in ("FAILURE", "EXCEPTION") else "DEBUG"))
+            last[i] = st
+            rec.log(self.entities[i], rr.StateChange(state=[st[0]]))
+            fb = node.feedback_message
+            rec.log("log/tree", rr.TextLog(f"{nid}: {prev[1] if prev else '-'} -> {st[1]}" + (f" | {fb}" if fb else ""),
+                                           level="WARN" if st[0] in ("FAILURE", "EXCEPTION") else "DEBUG"))
         if changed or force:
             rec.set_time("tick", sequence=tick)
             rec.set_time("sim_time", duration=t)
-            labels = [f"{node.name}\n{st[1]}" for (_, node, _, _), st in zip(self.nodes, states)]
-            colors = [STATUS_COLORS[st[0]] for st in states]
+            labels = [f"{node.name}\n{st[1]}" for (_, node, _, _), st in zip(self.nodes, last)]
+            colors = [STATUS_COLORS[st[0]] for st in last]
             rec.log("tree", rr.GraphNodes(self.ids, positions=self.positions, labels=labels, colors=colors,
                                           show_labels=True))
 
