@@ -101,9 +101,15 @@ class Impedance:
     @property
     def engaged(self) -> bool:
         """True while the offset is not back at zero (or the law is driven by a force)."""
-        return self.active or float(np.abs(self.x).max()) > 1e-4 or float(np.abs(self.v).max()) > 1e-4
+        if self.active:
+            return True
+        if not (self.x.any() or self.v.any()):  # at rest (the common case): skip the reductions
+            return False
+        return float(np.abs(self.x).max()) > 1e-4 or float(np.abs(self.v).max()) > 1e-4
 
     def step(self, force: np.ndarray, dt: float, return_cap_mps: float) -> None:
+        if not self.active and not (self.x.any() or self.v.any()):
+            return  # at rest and not driven: the law would compute zeros (this runs every step)
         f = force if self.active else np.zeros(3)
         # Semi-implicit Euler on each axis, with the damper implicit (stable for any D dt / M).
         v = (self.v + dt * (f - self.k * self.x) / self.m) / (1.0 + dt * self.d / self.m)
