@@ -25,6 +25,8 @@ from .errors import SourcePos, TaskError, format_path
 #: Upper bound on the number of nodes built from one file, aliases expanded. A task tree of a few
 #: hundred nodes is far below it; a "billion laughs" document is far above.
 MAX_NODES = 50_000
+#: Deepest nesting of mappings and lists accepted (a task tree a hundred levels deep is far below).
+MAX_DEPTH = 200
 
 _ALLOWED_TAGS = {
     "tag:yaml.org,2002:str",
@@ -79,6 +81,9 @@ class _Builder:
         self.constructor = SafeConstructor()
 
     def build(self, node: Node, path: Path_) -> Any:
+        if len(path) > MAX_DEPTH:
+            raise TaskError.at(_pos(self.file, node), format_path(path[:3]) + "...",
+                               f"nesting deeper than {MAX_DEPTH} levels; refused")
         self.count += 1
         if self.count > MAX_NODES:
             raise TaskError.at(
@@ -127,6 +132,14 @@ def loads(text: str, file: str = "<string>") -> Doc:
     """Parse one YAML document from ``text``; raise :class:`TaskError` on any problem."""
     try:
         nodes = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+    except RecursionError:
+        raise TaskError.at(SourcePos(file, 1, 1), "", f"nesting too deep to read (more than {MAX_DEPTH} "
+                                                      "levels); refused") from None
+    except yaml.reader.ReaderError as exc:  # a character YAML does not allow: no mark, a position
+        before = text[: exc.position]
+        pos = SourcePos(file, before.count("\n") + 1, exc.position - (before.rfind("\n") + 1) + 1)
+        ch = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise TaskError.at(pos, "", f"character #x{ch:04x} is not allowed in YAML") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         pos = SourcePos(file, mark.line + 1, mark.column + 1) if mark else SourcePos(file, 1, 1)

@@ -147,3 +147,15 @@ def test_cli_subprocess_exit_2_for_every_file_given(tmp_path):
     assert f"ok: {good}" in r.stdout
     assert f"error: {bad}:4:27: tree.detect_object.target: no object 'mug' in the scene" in r.stderr
     assert "1 of 2 files are invalid" in r.stderr
+
+
+def test_deep_nesting_and_bad_characters(tmp_path, capsys):
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("task: a\ntree: " + "[" * 3000 + "]" * 3000 + "\n")
+    nul = tmp_path / "nul.yaml"
+    nul.write_text("task: a\ntree:\n  sequence: [success]\n  \x00\n")
+    assert main(["validate", str(deep), str(nul)]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {deep}:1:1: nesting too deep to read (more than 200 levels); refused" in err
+    assert f"error: {nul}:4:3: character #x0000 is not allowed in YAML" in err
+    assert "internal error" not in err

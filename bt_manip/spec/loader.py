@@ -77,6 +77,11 @@ def _is_list_field(model: type[NodeSpec], fname: str) -> bool:
     return typing.get_origin(ann) in (tuple, list)
 
 
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _strip_note(message: str) -> str:
     """The message without what differs between two uses of one subtree (scoped keys, use site)."""
     message = re.sub(r" \(the key of this subtree use: [^)]*\)", "", message)
@@ -133,7 +138,8 @@ class _Parser:
             return self.broken(src, dpath, ipath, src.pos(dpath), None)
         else:
             self.add(src.diag(dpath, format_path(ipath),
-                              f"expected a node such as 'sequence: [...]' (got {type(data).__name__} {data!r})"))
+                              f"expected a node such as 'sequence: [...]' (got "
+                              + ("nothing)" if data is None else f"{type(data).__name__} {_short(data)})")))
             return self.broken(src, dpath, ipath, src.pos(dpath), None)
         bd, bi = tuple(dpath) + (kind,), tuple(ipath) + (kind,)
         if kind in self.lib.subtrees:

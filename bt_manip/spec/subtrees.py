@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
+import pydantic
 from pydantic import Field
 
 from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
@@ -157,8 +158,7 @@ def parse_defs(doc: Doc, data: dict, taken: set[str], lib: Library, errors: list
     block = data.get("subtrees")
     if block is None:
         return
-    if not isinstance(block, dict):
-        errors.append(_err(doc, ("subtrees",), "'subtrees' must be a mapping of subtree names to definitions"))
+    if not isinstance(block, dict):  # the file's header check reports it
         return
     for name, body in block.items():
         path = ("subtrees", name)
@@ -265,8 +265,7 @@ def collect_includes(
     items = data.get("include")
     if items is None:
         return
-    if not isinstance(items, list):
-        errors.append(_err(doc, ("include",), "'include' must be a list of files, e.g. [lib/pick_place.yaml]"))
+    if not isinstance(items, list):  # the file's header check reports it
         return
     for i, item in enumerate(items):
         ipath = ("include", i)
@@ -295,11 +294,17 @@ def collect_includes(
         if not isinstance(sdata, dict):
             errors.append(_err(sub, (), "an included file must be a mapping with 'subtrees' (and 'include')"))
             continue
-        for key in sdata:
-            if key not in ("description", "include", "subtrees"):
-                hint = did_you_mean(key, ("description", "include", "subtrees"))
-                errors.append(_err(sub, (key,), f"unknown key '{key}'{hint}: an included file holds only "
-                                                "'description', 'include' and 'subtrees'", True))
+        from .task import LibraryHeader
+        from .validate import diagnostics_from
+
+        try:
+            LibraryHeader.model_validate(sdata)
+        except pydantic.ValidationError as exc:
+            for d in diagnostics_from(exc, sdata, sub, (), LibraryHeader):
+                if "unknown key" in d.message:
+                    d = Diagnostic(d.pos, d.path, d.message + ": an included file holds only 'description', "
+                                                              "'include' and 'subtrees'")
+                errors.append(d)
         collect_includes(sub, sdata, target, chain + [target], taken, lib, errors, seen)
         parse_defs(sub, sdata, taken, lib, errors)
 

@@ -33,7 +33,7 @@ class LibraryHeader(Spec):
 
     description: str = Field("", description="What the subtrees are for, for people.")
     include: list[str] = Field(default_factory=list, description="Further files, relative to this one.")
-    subtrees: dict[str, Any] = Field(..., description="Named subtrees with parameters.")
+    subtrees: dict[str, Any] = Field(default_factory=dict, description="Named subtrees with parameters.")
 
 
 class CriterionUse(BaseModel):
