@@ -7,7 +7,8 @@ from .control import composites as comp
 from .control import decorators as deco
 from .control import logic
 from .registry import Registry
-from .skills import approach, close_gripper, detect_object, lift, open_gripper, plan_grasp, retreat
+from .skills import (approach, close_gripper, detect_object, lift, move_home, open_gripper, place, plan_grasp,
+                     retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -30,6 +31,9 @@ def register_builtins(reg: Registry) -> None:
     reg.register("open_gripper", open_gripper.OpenGripperSpec, open_gripper.OpenGripper, motion=True)
     reg.register("lift", lift.LiftSpec, lift.Lift, motion=True)
     reg.register("retreat", retreat.RetreatSpec, retreat.Retreat, motion=True)
+    reg.register("transport", transport.TransportSpec, transport.Transport, motion=True)
+    reg.register("place", place.PlaceSpec, place.Place, motion=True)
+    reg.register("move_home", move_home.MoveHomeSpec, move_home.MoveHome, motion=True)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)

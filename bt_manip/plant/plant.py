@@ -71,8 +71,13 @@ class WristSensor:
 
     @property
     def force(self) -> np.ndarray:
-        """External force on the hand (N, world frame), tare removed."""
-        return self.filtered[:3] - self.tare[:3]
+        """External force on the hand (N, world frame), tare removed.
+
+        The joint sensor reads what the arm exerts on the hand (about +9.9 N up at rest); the
+        external force is its change with the sign flipped: a held 0.2 kg cup reads (0, 0, -1.96),
+        a push up on the hand reads +z, a person pulling the object towards them reads along the pull.
+        """
+        return -(self.filtered[:3] - self.tare[:3])
 
     @property
     def force_n(self) -> float:

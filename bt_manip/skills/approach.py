@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
-from py_trees.common import Status
 from pydantic import Field
 
 from ..plant.panda import FINGER_MAX_M
-from ..spec.base import BBRead, NodeSpec
+from ..spec.base import BBRead, BBWrite, NodeSpec
 from .motion import MotionSkill
 from .types import Grasp
 
@@ -16,6 +14,8 @@ class ApproachSpec(NodeSpec):
     """Move to the best reachable grasp in ``grasp`` (a grasp or a ranked list)."""
 
     grasp: BBRead = Field(..., description="Blackboard key holding a Grasp or a ranked list of them.")
+    chosen: BBWrite = Field(None, description="Blackboard key that receives the grasp taken "
+                                   "(transport and place read it).")
     standoff_m: float = Field(0.10, ge=0.02, le=0.30, description="Distance of the pre-grasp pose before the grasp (m).")
     speed_mps: float = Field(0.25, gt=0, le=1.0, description="Speed to the pre-grasp pose (m/s).")
     approach_speed_mps: float = Field(0.05, gt=0, le=0.25, description="Speed of the final straight line in (m/s).")
@@ -26,26 +26,34 @@ class Approach(MotionSkill):
     """Pre-grasp at ``standoff_m`` along the approach direction, then a straight line to the grasp.
 
     SUCCESS when the TCP is at the grasp pose (within 2 mm); FAILURE with ``IK_UNREACHABLE`` when no
-    candidate's pre-grasp and grasp poses are reachable, ``TRACKING`` when the arm cannot follow;
-    RUNNING while moving. The gripper is opened to the grasp width plus margin first.
+    candidate's pre-grasp and grasp poses are reachable (tried best first; grasps the planner
+    already found unreachable are skipped), ``TRACKING`` when the arm cannot follow; RUNNING while
+    moving. The gripper opens to the grasp width plus margin on the way.
     """
 
     def plan(self) -> None:
         value = self.read("grasp")
         cands: list[Grasp] = list(value) if isinstance(value, (list, tuple)) else [value]
         tried = []
-        for g in cands:
+        for i, g in enumerate(cands):
+            if g.reachable is False:
+                tried.append(f"#{i} {g.kind} (IK failed in planning)")
+                continue
             pre = g.pregrasp(self.spec.standoff_m)
             ok_pre, err_pre = self.plant.arm.reachable(pre, g.orn())
             ok_g, err_g = self.plant.arm.reachable(g.pos(), g.orn()) if ok_pre else (False, err_pre)
             if ok_pre and ok_g:
                 self.chosen = g
+                if self.spec.chosen is not None:
+                    self.write("chosen", g)
                 width = min(2 * FINGER_MAX_M, g.width_m + 2 * self.spec.open_margin_m)
                 self.plant.arm.set_gripper(width, self.ctx.safety.max_grip_force_n)
                 self.phases = [
                     ("to pre-grasp", pre, g.orn(), self.spec.speed_mps),
                     ("in to grasp", g.pos(), g.orn(), self.spec.approach_speed_mps),
                 ]
+                self.label = f"grasp #{i} {g.kind} {g.meta.get('label', '')}".strip()
                 return
-            tried.append(f"{g.kind} q={g.quality:.2f} err {max(err_pre, err_g) * 1000:.0f} mm")
-        self.refuse("IK_UNREACHABLE", f"none of {len(cands)} grasps is reachable ({'; '.join(tried)})")
+            tried.append(f"#{i} {g.kind} q={g.quality:.2f} IK error {max(err_pre, err_g) * 1000:.0f} mm")
+        shown = "; ".join(tried[:4]) + ("; ..." if len(tried) > 4 else "")
+        self.refuse("IK_UNREACHABLE", f"none of {len(cands)} grasps is reachable ({shown})")

@@ -80,6 +80,10 @@ class Skill(py_trees.behaviour.Behaviour):
     def now(self) -> float:
         return self.clock.now() if self.clock is not None else 0.0
 
+    def active_now(self) -> float:
+        """Sim time minus time spent in protective stops: what skills' own timeouts count."""
+        return self.clock.active_now() if self.clock is not None else 0.0
+
     def read(self, field: str) -> Any:
         key = self._keys[field]
         if not self.bb.exists(key):

@@ -1,73 +1,76 @@
-"""``plan_grasp``: antipodal grasp candidates from an object estimate."""
+"""``plan_grasp``: ranked antipodal grasps from an object estimate (force closure, or a heuristic)."""
 
 from __future__ import annotations
 
-import math
+from typing import Literal
 
 import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
-from ..plant.geometry import top_down_quat, wrap_half_turn
-from ..plant.panda import FINGER_MAX_M
 from ..spec.base import BBRead, BBWrite, NodeSpec
 from .base import Skill
-from .types import Grasp, ObjectEstimate
-
-#: Usable finger length below the TCP before the palm touches the object (m).
-FINGER_DEPTH_M = 0.035
+from .types import ObjectEstimate
 
 
 class PlanGraspSpec(NodeSpec):
-    """Plan antipodal grasps for the object in ``object`` and write a ranked list to ``output``."""
+    """Plan grasps for the object in ``object`` and write the ranked list, best first, to ``output``."""
 
     object: BBRead = Field(..., description="Blackboard key holding an ObjectEstimate.")
     output: BBWrite = Field(..., description="Blackboard key that receives the ranked grasp list.")
-    depth_m: float = Field(0.03, gt=0, le=FINGER_DEPTH_M, description="Grasp depth below the object's top (m).")
-    clearance_m: float = Field(0.004, ge=0.0, le=0.02, description="Free gap needed on each side of the object when open (m).")
+    planner: Literal["force_closure", "heuristic"] = Field(
+        "force_closure", description="force_closure: friction-cone quality, collisions and IK; "
+        "heuristic: the shortest graspable dimension (the baseline).")
+    depth_m: float = Field(0.03, gt=0, le=0.035, description="Top grasps: depth below the object's top (m).")
+    clearance_m: float = Field(0.004, ge=0.0, le=0.02, description="Free gap on each side of the object when open (m).")
+    friction: float = Field(0.5, gt=0.05, le=2.0, description="Friction coefficient assumed at the fingers.")
+    grip_force_n: float = Field(20.0, gt=0, le=70.0, description="Grip force the grasp will be closed with (N).")
+    mass_kg: float | None = Field(None, gt=0, le=20.0, description="Object mass (kg); default: volume x density.")
+    density_kg_m3: float = Field(1000.0, gt=10, le=20000, description="Density assumed when mass_kg is not given.")
+    standoff_m: float = Field(0.10, ge=0.02, le=0.30, description="Pre-grasp standoff checked for reach (m).")
 
 
 class PlanGrasp(Skill):
-    """Top-down antipodal grasps across the object's narrowest horizontal dimension.
+    """Generate antipodal candidates from the estimate, filter, and rank them.
 
-    SUCCESS when at least one candidate fits the 80 mm stroke (the list, best first, is written to
-    ``output``); FAILURE with ``NO_GRASP`` when the object is wider than the gripper everywhere.
-    Never RUNNING.
+    SUCCESS when at least one grasp survives (the ranked list is written to ``output``; with the
+    force-closure planner, grasps found reachable by IK come first); FAILURE with ``NO_GRASP`` when
+    every candidate is too wide for the 80 mm stroke, reaches into the table, hits other objects,
+    is not force closure, or (heuristic) the object is too heavy for the grip. Never RUNNING.
     """
 
     def poll(self) -> Status:
+        from ..grasping.planners import PlanParams, plan
+
         est: ObjectEstimate = self.read("object")
-        cands = self.candidates(est)
-        if not cands:
-            return self.fail("NO_GRASP", f"{est.name}: no antipodal grasp fits the {2 * FINGER_MAX_M * 1000:.0f} mm stroke")
-        self.write("output", cands)
-        best = cands[0]
-        self.feedback_message = (f"{len(cands)} grasps [best width {best.width_m:.3f} m, "
-                                 f"quality {best.quality:.2f}]")
+        s = self.spec
+        params = PlanParams(planner=s.planner, friction=s.friction, grip_force_n=s.grip_force_n,
+                            mass_kg=s.mass_kg, density_kg_m3=s.density_kg_m3, depth_m=s.depth_m,
+                            clearance_m=s.clearance_m, standoff_m=s.standoff_m,
+                            current_orn=tuple(self.plant.arm.tcp_pose()[1]))
+        base = np.array(self.plant.spec.robot.base_position_m[:2])
+        grasps, stats = plan(est, params, base, self.obstacle_points(est.name), self.plant.arm.reachable)
+        if not grasps:
+            why = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in stats.items() if v and k != "candidates")
+            return self.fail("NO_GRASP", f"{est.name} ({est.shape}): none of {stats['candidates']} candidates "
+                             f"is usable ({why or 'no candidates for this shape'})")
+        self.write("output", grasps)
+        b = grasps[0]
+        reach = {True: "reachable", False: "unreachable", None: "reach unchecked"}[b.reachable]
+        self.feedback_message = (f"{len(grasps)} grasps ({s.planner}) [best {b.kind} {b.meta.get('label', '')}, "
+                                 f"width {b.width_m:.3f} m, quality {b.quality:.2f}, {reach}; "
+                                 f"{stats.get('reachable', 0)} reachable of {stats.get('ik_checks', 0)} checked]")
         return Status.SUCCESS
 
-    def candidates(self, est: ObjectEstimate) -> list[Grasp]:
-        x, y, z = est.position_m
-        top = est.top_z_m
-        depth = min(self.spec.depth_m, 0.6 * est.height_m)
-        gz = max(top - depth, est.support_z_m + 0.01)
-        radial = math.atan2(y, x)  # direction from the robot base
-        out: list[Grasp] = []
-        if est.shape == "cylinder":
-            widths = [(2 * est.size_m["radius_m"], wrap_half_turn(radial + math.pi / 2))]
-        elif est.shape == "box":
-            widths = [(est.size_m["y_m"], wrap_half_turn(est.yaw_rad + math.pi / 2)),
-                      (est.size_m["x_m"], wrap_half_turn(est.yaw_rad))]
-        else:
-            widths = []
-        for width, yaw in widths:
-            if width + 2 * self.spec.clearance_m > 2 * FINGER_MAX_M:
-                continue
-            # Prefer narrow grasps (more stroke to spare) and closing across the radial direction.
-            spare = (2 * FINGER_MAX_M - width) / (2 * FINGER_MAX_M)
-            align = abs(math.cos(yaw - (radial + math.pi / 2)))
-            quality = float(0.7 * spare + 0.3 * align)
-            out.append(Grasp((x, y, gz), tuple(float(v) for v in top_down_quat(yaw)), float(width),
-                             (0.0, 0.0, -1.0), quality, "top", est.name))
-        out.sort(key=lambda g: -g.quality)
-        return out
+    def obstacle_points(self, target: str) -> np.ndarray:
+        """Points of everything but the target, the table and the robot in the latest camera frame."""
+        from ..perception.points import backproject
+
+        frame = self.plant.last_frame
+        if frame is None or self.spec.planner == "heuristic":
+            return np.zeros((0, 3))
+        ids = [i for i, (name, cat) in frame.labels.items() if name != target and cat not in ("table", "robot")]
+        if not ids:
+            return np.zeros((0, 3))
+        pts = backproject(frame, np.isin(frame.segmentation, ids))
+        return pts[::2] if len(pts) > 4000 else pts

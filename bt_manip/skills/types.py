@@ -66,3 +66,17 @@ class Grasp:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+@dataclass(frozen=True)
+class PlaceTarget:
+    """Where to put a held object: its bottom centre on a surface, and optionally its yaw."""
+
+    position_m: tuple[float, float, float]  # (x, y) of the object's centre, z of the surface
+    yaw_rad: float | None = None
+    container: str | None = None
+    clearance_m: float = 0.0  # free space around the object's footprint at this spot
+    meta: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,194 @@
+"""``place``: lower the held object until the wrist feels the surface (or the target height), release."""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+from pydantic import Field, model_validator
+
+from ..spec.base import BBRead, NodeSpec
+from .base import Skill
+from .carry import object_bottom, tcp_for_object
+from .types import Grasp, PlaceTarget
+
+
+class PlaceSpec(NodeSpec):
+    """Lower the object held with ``grasp`` onto a surface and open the gripper."""
+
+    grasp: BBRead = Field(..., description="Blackboard key of the grasp the object was taken with.")
+    target: BBRead = Field(None, description="Blackboard key of a PlaceTarget (its surface height); "
+                                  "default: the surface the object was picked from.")
+    surface_z_m: float | None = Field(None, gt=0, le=2.0, description="Surface height (m), instead of a target.")
+    approach_speed_mps: float = Field(0.05, gt=0, le=0.2, description="Speed down to 1 cm above the surface (m/s).")
+    contact_speed_mps: float = Field(0.01, gt=0, le=0.05, description="Speed of the last centimetre (m/s).")
+    contact_force_n: float = Field(2.0, gt=0.3, le=20.0, description="Rise of the upward wrist force that "
+                                   "counts as contact (N).")
+    max_below_m: float = Field(0.008, ge=0.0, le=0.03, description="How far below the expected surface to go "
+                               "at most before releasing anyway (m).")
+    open_width_m: float = Field(0.08, gt=0, le=0.08, description="Opening to release with (m).")
+    soft_grip: bool = Field(True, description="For the last centimetre, loosen the grip to what the measured "
+                            "weight needs, so the object can slide up in the fingers instead of pressing hard.")
+    friction: float = Field(0.5, gt=0.05, le=2.0, description="Finger friction assumed for the soft grip.")
+    timeout_s: float = Field(15.0, gt=0, le=60.0, description="Time allowed (s, excluding protective stops).")
+
+    @model_validator(mode="after")
+    def _one_surface(self) -> "PlaceSpec":
+        if self.target is not None and self.surface_z_m is not None:
+            raise ValueError("give at most one of 'target' or 'surface_z_m'")
+        return self
+
+
+class ContactWatch:
+    """Step hook: stops the descent at the first physics step whose upward wrist force rose by
+    more than ``threshold_n`` over the baseline; the arm is sent back to where it measures it is,
+    so the position controller does not keep pressing towards the lagging command."""
+
+    def __init__(self, plant, threshold_n: float, backoff_m: float = 0.001):
+        self.plant = plant
+        self.threshold_n = threshold_n
+        self.backoff_m = backoff_m
+        self.base = plant.wrist.force.copy()
+        self.t_contact: float | None = None
+        self.rise_n = 0.0
+        self.peak_n = 0.0
+        self.over = 0
+
+    def __call__(self, plant) -> None:
+        rise = float(plant.wrist.force[2] - self.base[2])
+        self.rise_n = rise
+        if self.t_contact is not None:
+            self.peak_n = max(self.peak_n, rise)
+            return
+        self.over = self.over + 1 if rise > self.threshold_n else 0
+        if self.over >= 2:  # two physics steps in a row: not a single-sample spike
+            self.t_contact = plant.sim_time
+            self.peak_n = rise
+            arm = plant.arm
+            pos, _ = arm.tcp_pose()
+            # Restart the command from the measured pose: the lagging command below it would keep
+            # pressing until a move from there had climbed back.
+            arm.cmd_pos = pos.copy()
+            arm.move_to(pos + np.array([0.0, 0.0, self.backoff_m]), arm.cmd_orn.copy(), 0.02)
+
+
+class Place(Skill):
+    """Down fast to 1 cm above the expected surface, then slowly until contact, then release.
+
+    Contact is felt through the wrist force/torque sensor (checked at every physics step): at the
+    first rise of the upward force by ``contact_force_n`` the descent stops where the hand is. If
+    the object's bottom gets ``max_below_m`` below the expected surface without contact, it is
+    released there. SUCCESS when the gripper is open and no longer touches the object; FAILURE with
+    ``SLIPPED`` when the object leaves the fingers before it is down, ``IK_UNREACHABLE`` when the
+    lowest pose is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` after
+    ``timeout_s``; RUNNING while lowering and releasing.
+    """
+
+    def start(self) -> None:
+        g: Grasp = self.read("grasp")
+        self.grasp = g
+        arm = self.plant.arm
+        if self.spec.target is not None:
+            t: PlaceTarget = self.read("target")
+            surface = float(t.position_m[2])
+        elif self.spec.surface_z_m is not None:
+            surface = self.spec.surface_z_m
+        else:
+            surface = float(g.meta.get("support_z_m", self.plant.table_top_z))
+        self.surface = surface
+        pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
+        bottom = object_bottom(pos, orn, g)
+        self.above, _ = tcp_for_object([bottom[0], bottom[1], surface + 0.01], orn, g)
+        self.lowest, _ = tcp_for_object([bottom[0], bottom[1], surface - self.spec.max_below_m], orn, g)
+        self.orn = orn
+        self.t0 = self.active_now()
+        self.held = self.plant.grasped_body()
+        self.watch: ContactWatch | None = None
+        self.state = "refuse" if self.held is None else "fast"
+        ok, err = arm.reachable(self.lowest, orn)
+        if self.state != "refuse" and not ok:
+            self.state = "unreachable"
+            self.err = err
+            return
+        if self.state == "fast":
+            self.motion = arm.move_to(self.above, orn, self.spec.approach_speed_mps)
+        self.t_state = self.now()
+
+    def _unhook(self) -> None:
+        if self.watch is not None and self.watch in self.plant.step_hooks:
+            self.plant.step_hooks.remove(self.watch)
+
+    def cancel(self) -> None:
+        self._unhook()
+        if self.plant is not None:
+            self.plant.arm.cancel()
+
+    def _soften(self) -> None:
+        """Grip just firmly enough for the weight the wrist measures (x1.5, at least 3 N)."""
+        weight = max(0.0, -float(self.plant.wrist.force[2]))
+        self.grip_n = min(self.ctx.safety.max_grip_force_n, max(3.0, 1.5 * weight / (2 * self.spec.friction)))
+        arm = self.plant.arm
+        arm.set_gripper(arm.gripper_target_m, min(arm.gripper_force_n, self.grip_n))
+
+    def _release(self, why: str) -> None:
+        self.state = "release"
+        self.release_why = why
+        self.t_state = self.now()
+        self.plant.arm.set_gripper(self.spec.open_width_m, self.ctx.safety.max_grip_force_n)
+
+    def poll(self) -> Status:
+        arm = self.plant.arm
+        if self.state == "refuse":
+            return self.fail("SLIPPED", "nothing is held between the fingers")
+        if self.state == "unreachable":
+            return self.fail("IK_UNREACHABLE", f"lowest place pose {np.round(self.lowest, 3).tolist()} is out of "
+                             f"reach (IK error {self.err * 1000:.0f} mm)")
+        if self.active_now() - self.t0 > self.spec.timeout_s:
+            self.cancel()
+            return self.fail("TIMEOUT", f"place not done after {self.spec.timeout_s:.1f} s (state {self.state})")
+        w = self.watch
+        if self.state in ("fast", "slow"):
+            if self.plant.grasped_body() != self.held:
+                self.cancel()
+                return self.fail("SLIPPED", f"{self.plant.body_name(self.held)} left the fingers before it was down")
+            if w is not None and w.t_contact is not None:
+                self.state = "settle"
+                self.t_state = self.now()
+            elif self.motion.state == "failed":
+                self.cancel()
+                return self.fail("TRACKING", f"lowering: TCP did not follow (error {self.motion.final_error_m * 1000:.1f} mm)")
+            elif self.motion.state == "done":
+                if self.state == "fast":
+                    # Contact is watched from here on, against the force while moving slowly.
+                    self.state = "slow"
+                    if self.spec.soft_grip:
+                        self._soften()
+                    self.watch = w = ContactWatch(self.plant, self.spec.contact_force_n)
+                    self.plant.step_hooks.append(w)
+                    self.motion = arm.move_to(self.lowest, self.orn, self.spec.contact_speed_mps)
+                else:
+                    self._release(f"target height reached without contact (force rise {w.rise_n:.1f} N)")
+        if self.state == "settle" and self.now() - self.t_state >= 0.1:
+            self._release(f"contact at t={w.t_contact:.2f} s, {self.surface_gap() * 1000:+.1f} mm from the expected "
+                          f"surface, peak rise {w.peak_n:.1f} N")
+        if self.state == "release":
+            width = arm.gripper_width()
+            left, right = self.plant.finger_contacts()
+            touching = self.held in left or self.held in right
+            self.feedback_message = f"releasing [width {width:.4f}/{self.spec.open_width_m:.3f} m; {self.release_why}]"
+            if not touching and width >= self.spec.open_width_m - 0.01:
+                self._unhook()
+                self.feedback_message = f"placed [{self.release_why}]"
+                return Status.SUCCESS
+            if self.now() - self.t_state > 2.0:
+                self.cancel()
+                return self.fail("TIMEOUT", f"the fingers still touch the object after opening ({width * 1000:.1f} mm)")
+            return Status.RUNNING
+        bottom = object_bottom(*arm.tcp_pose(), self.grasp)
+        rise = w.rise_n if w is not None else 0.0
+        self.feedback_message = (f"lowering [{self.state}: bottom {bottom[2] - self.surface:+.4f} m from the surface, "
+                                 f"force rise {rise:.1f}/{self.spec.contact_force_n:.1f} N]")
+        return Status.RUNNING
+
+    def surface_gap(self) -> float:
+        bottom = object_bottom(*self.plant.arm.tcp_pose(), self.grasp)
+        return float(bottom[2] - self.surface)

@@ -1,0 +1,91 @@
+"""``transport``: carry the held object, upright, to above a target on a surface."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from py_trees.common import Status
+from pydantic import Field, model_validator
+
+from ..spec.base import BBRead, NodeSpec
+from .carry import object_bottom, object_yaw, tcp_for_object, wrap
+from .motion import MotionSkill
+from .types import Grasp, PlaceTarget
+
+
+class TransportSpec(NodeSpec):
+    """Carry the object held with ``grasp`` to above ``position_m`` (or a ``target`` from plan_place)."""
+
+    grasp: BBRead = Field(..., description="Blackboard key of the grasp the object was taken with (approach.chosen).")
+    position_m: tuple[float, float] | None = Field(None, description="Target (x, y) of the object's centre (m), "
+                                                   "on the surface it was picked from.")
+    target: BBRead = Field(None, description="Blackboard key of a PlaceTarget (plan_place).")
+    yaw_rad: float | None = Field(None, description="Object yaw at the target (rad), modulo a half turn; "
+                                  "default: keep the hand's yaw.")
+    carry_height_m: float = Field(0.10, ge=0.0, le=0.4, description="Object bottom above the higher of the two "
+                                  "surfaces while moving across (m).")
+    hover_m: float = Field(0.02, ge=0.0, le=0.2, description="Object bottom above the target surface at the end (m).")
+    speed_mps: float = Field(0.25, gt=0, le=1.0, description="Speed across (m/s).")
+    vertical_speed_mps: float = Field(0.10, gt=0, le=0.5, description="Speed up and down (m/s).")
+
+    @model_validator(mode="after")
+    def _one_target(self) -> "TransportSpec":
+        if (self.position_m is None) == (self.target is None):
+            raise ValueError("give exactly one of 'position_m' or 'target'")
+        return self
+
+
+class Transport(MotionSkill):
+    """Up to the carry height, across to above the target (turning about the vertical only), down
+    to ``hover_m`` above the target surface.
+
+    SUCCESS when the object hovers above the target and is still between the fingers; FAILURE with
+    ``SLIPPED`` when it leaves the fingers on the way, ``IK_UNREACHABLE`` when a waypoint is out of
+    reach, ``TRACKING`` when the arm cannot follow; RUNNING while moving.
+    """
+
+    def plan(self) -> None:
+        g: Grasp = self.read("grasp")
+        self.grasp = g
+        arm = self.plant.arm
+        pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
+        start_surface = float(g.meta.get("support_z_m", self.plant.table_top_z))
+        if self.spec.target is not None:
+            t: PlaceTarget = self.read("target")
+            xy, surface = np.array(t.position_m[:2]), float(t.position_m[2])
+            yaw_goal = t.yaw_rad if self.spec.yaw_rad is None else self.spec.yaw_rad
+        else:
+            xy, surface = np.array(self.spec.position_m), start_surface
+            yaw_goal = self.spec.yaw_rad
+        dyaw = 0.0
+        if yaw_goal is not None:
+            dyaw = wrap(yaw_goal - object_yaw(orn, g))
+            if abs(dyaw) > math.pi / 2:  # a half turn gives the same footprint: turn the shorter way
+                dyaw = wrap(dyaw + math.pi)
+        bottom = object_bottom(pos, orn, g)
+        carry_z = max(bottom[2], max(start_surface, surface) + self.spec.carry_height_m)
+        up, _ = tcp_for_object([bottom[0], bottom[1], carry_z], orn, g)
+        across, orn2 = tcp_for_object([xy[0], xy[1], carry_z], orn, g, dyaw)
+        down, _ = tcp_for_object([xy[0], xy[1], surface + self.spec.hover_m], orn, g, dyaw)
+        self.held = self.plant.grasped_body()
+        if self.held is None:
+            self.refuse("SLIPPED", "nothing is held between the fingers")
+            return
+        for label, p_, o_ in (("carry height", up, orn), ("above target", across, orn2), ("hover", down, orn2)):
+            if not self.check_reachable(label, p_, o_):
+                return
+        self.phases = [("up to carry height", up, orn, self.spec.vertical_speed_mps),
+                       ("across", across, orn2, self.spec.speed_mps),
+                       ("down to hover", down, orn2, self.spec.vertical_speed_mps)]
+
+    def _lost(self) -> Status | None:
+        if self.plant.grasped_body() != self.held:
+            return self.fail("SLIPPED", f"{self.plant.body_name(self.held)} left the fingers during transport")
+        return None
+
+    def check_during(self, label: str):
+        return self._lost()
+
+    def on_finished(self) -> Status:
+        return self._lost() or Status.SUCCESS
