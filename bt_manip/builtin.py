@@ -9,8 +9,8 @@ from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
-from .skills import (approach, close_gripper, detect_object, lift, move_home, open_gripper, place, plan_grasp,
-                     retreat, transport)
+from .skills import (approach, close_gripper, detect_object, handover, lift, move_home, open_gripper, place,
+                     plan_grasp, retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -47,6 +47,8 @@ def register_builtins(reg: Registry) -> None:
     reg.register("transport", transport.TransportSpec, transport.Transport, motion=True)
     reg.register("place", place.PlaceSpec, place.Place, motion=True)
     reg.register("move_home", move_home.MoveHomeSpec, move_home.MoveHome, motion=True)
+    reg.register("handover", handover.HandoverSpec, handover.Handover, motion=True)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)
+    reg.register_criterion("handed_over", criteria.HandedOverSpec, criteria.handed_over)

@@ -51,3 +51,26 @@ def object_at(spec: ObjectAtSpec, plant) -> tuple[bool, dict]:
     ok = err <= spec.tolerance_m and tilt <= spec.upright_tolerance_rad and not held
     return ok, {"error_m": round(err, 5), "tilt_rad": round(tilt, 4), "held": held,
                 "position_m": np.round(pos, 4).tolist()}
+
+
+class HandedOverSpec(Spec):
+    """The person's hand holds the object, and the robot let go only after the person pulled."""
+
+    object: str = Field(..., description="Object name in the scene.")
+
+
+def handed_over(spec: HandedOverSpec, plant) -> tuple[bool, dict]:
+    """The scene's handover partner caught the object after the robot released it, the release
+    came after the pull reached the handover threshold, and the fingers no longer touch it."""
+    partner = getattr(plant, "partner", None)
+    if partner is None:
+        return False, {"partner": None}
+    o = plant.objects[spec.object]
+    rep = partner.report()
+    left, right = plant.finger_contacts()
+    in_fingers = o.body in left or o.body in right
+    t_rel, t_thr = rep["t_release_s"], rep["t_threshold_s"]
+    early = t_rel is not None and (t_thr is None or t_rel < t_thr)
+    ok = bool(partner.caught and partner.obj == o.body and not early and not in_fingers)
+    rep.update({"released_before_pull": early, "in_fingers": in_fingers})
+    return ok, rep

@@ -71,12 +71,17 @@ class WristSensor:
 
     @property
     def force(self) -> np.ndarray:
-        """External force on the hand (N, world frame), tare removed.
+        """Change of the force the arm exerts on the hand since the tare (N, world frame).
 
-        The joint sensor reads what the arm exerts on the hand (about +9.9 N up at rest); the
-        external force is its change with the sign flipped: a held 0.2 kg cup reads (0, 0, -1.96),
-        a push up on the hand reads +z, a person pulling the object towards them reads along the pull.
+        This is what the joint sensor measures (about +9.9 N up at rest, tared away): the negative
+        of the external force on the hand. A held 0.2 kg cup reads (0, 0, +1.96); see :attr:`external`.
         """
+        return self.filtered[:3] - self.tare[:3]
+
+    @property
+    def external(self) -> np.ndarray:
+        """External force on the hand (N, world frame): a held 0.2 kg cup gives (0, 0, -1.96), a
+        push up on the hand +z, a person pulling the held object towards them the pull's direction."""
         return -(self.filtered[:3] - self.tare[:3])
 
     @property

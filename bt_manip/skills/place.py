@@ -47,14 +47,14 @@ class ContactWatch:
         self.plant = plant
         self.threshold_n = threshold_n
         self.backoff_m = backoff_m
-        self.base = plant.wrist.force.copy()
+        self.base = plant.wrist.external.copy()
         self.t_contact: float | None = None
         self.rise_n = 0.0
         self.peak_n = 0.0
         self.over = 0
 
     def __call__(self, plant) -> None:
-        rise = float(plant.wrist.force[2] - self.base[2])
+        rise = float(plant.wrist.external[2] - self.base[2])
         self.rise_n = rise
         if self.t_contact is not None:
             self.peak_n = max(self.peak_n, rise)
@@ -124,7 +124,7 @@ class Place(Skill):
 
     def _soften(self) -> None:
         """Grip just firmly enough for the weight the wrist measures (x1.5, at least 3 N)."""
-        weight = max(0.0, -float(self.plant.wrist.force[2]))
+        weight = max(0.0, -float(self.plant.wrist.external[2]))
         self.grip_n = min(self.ctx.safety.max_grip_force_n, max(3.0, 1.5 * weight / (2 * self.spec.friction)))
         arm = self.plant.arm
         arm.set_gripper(arm.gripper_target_m, min(arm.gripper_force_n, self.grip_n))
