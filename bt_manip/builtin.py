@@ -10,7 +10,7 @@ from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
 from .skills import (approach, close_gripper, detect_object, handover, lift, move_home, open_gripper, place,
-                     plan_grasp, retreat, transport)
+                     plan_grasp, plan_place, retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -39,6 +39,7 @@ def register_builtins(reg: Registry) -> None:
     # skills
     reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
     reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)
+    reg.register("plan_place", plan_place.PlanPlaceSpec, plan_place.PlanPlace)
     reg.register("approach", approach.ApproachSpec, approach.Approach, motion=True)
     reg.register("close_gripper", close_gripper.CloseGripperSpec, close_gripper.CloseGripper, motion=True)
     reg.register("open_gripper", open_gripper.OpenGripperSpec, open_gripper.OpenGripper, motion=True)
@@ -52,3 +53,4 @@ def register_builtins(reg: Registry) -> None:
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)
     reg.register_criterion("handed_over", criteria.HandedOverSpec, criteria.handed_over)
+    reg.register_criterion("all_in_container", criteria.AllInContainerSpec, criteria.all_in_container)

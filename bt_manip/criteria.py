@@ -74,3 +74,32 @@ def handed_over(spec: HandedOverSpec, plant) -> tuple[bool, dict]:
     ok = bool(partner.caught and partner.obj == o.body and not early and not in_fingers)
     rep.update({"released_before_pull": early, "in_fingers": in_fingers})
     return ok, rep
+
+
+class AllInContainerSpec(Spec):
+    """Every object (or those listed) rests inside the container, upright enough, not held."""
+
+    container: str = Field(..., description="Name of the container object (a tray).")
+    objects: tuple[str, ...] | None = Field(None, description="Objects that must be inside; default: every "
+                                            "other object of the scene.")
+
+
+def all_in_container(spec: AllInContainerSpec, plant) -> tuple[bool, dict]:
+    """Each object's centre lies within the container's footprint, above its floor and below its
+    rim, and the object is not held by the robot."""
+    import pybullet as p
+
+    cont = plant.objects[spec.container]
+    lo, hi = (np.array(v) for v in p.getAABB(cont.body, -1, physicsClientId=plant.client))
+    names = spec.objects or tuple(n for n in plant.objects if n != spec.container)
+    held = plant.grasped_body()
+    inside, outside = [], []
+    for n in names:
+        o = plant.objects[n]
+        pos, _ = plant.true_pose(n)
+        olo, ohi = (np.array(v) for v in p.getAABB(o.body, -1, physicsClientId=plant.client))
+        centre = (olo + ohi) / 2
+        ok = (lo[0] <= centre[0] <= hi[0] and lo[1] <= centre[1] <= hi[1] and olo[2] >= lo[2] - 0.005
+              and olo[2] <= hi[2] and held != o.body)
+        (inside if ok else outside).append(n)
+    return not outside, {"inside": inside, "outside": outside}

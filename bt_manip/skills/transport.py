@@ -8,6 +8,7 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
+from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..spec.base import BBRead, NodeSpec
 from .carry import object_bottom, object_yaw, tcp_for_object, wrap
 from .motion import MotionSkill
@@ -51,20 +52,27 @@ class Transport(MotionSkill):
         arm = self.plant.arm
         pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
         start_surface = float(g.meta.get("support_z_m", self.plant.table_top_z))
+        closing_goal = None
         if self.spec.target is not None:
             t: PlaceTarget = self.read("target")
             xy, surface = np.array(t.position_m[:2]), float(t.position_m[2])
             yaw_goal = t.yaw_rad if self.spec.yaw_rad is None else self.spec.yaw_rad
+            closing_goal = t.closing_yaw_rad if self.spec.yaw_rad is None else None
         else:
             xy, surface = np.array(self.spec.position_m), start_surface
             yaw_goal = self.spec.yaw_rad
         dyaw = 0.0
-        if yaw_goal is not None:
+        if closing_goal is not None:
+            y_axis = quat_to_matrix(orn)[:, 1]
+            dyaw = wrap_half_turn(closing_goal - math.atan2(y_axis[1], y_axis[0]))
+        elif yaw_goal is not None:
             dyaw = wrap(yaw_goal - object_yaw(orn, g))
             if abs(dyaw) > math.pi / 2:  # a half turn gives the same footprint: turn the shorter way
                 dyaw = wrap(dyaw + math.pi)
         bottom = object_bottom(pos, orn, g)
         carry_z = max(bottom[2], max(start_surface, surface) + self.spec.carry_height_m)
+        if self.spec.target is not None:  # clear what is already in the container, too
+            carry_z = max(carry_z, float(t.meta.get("obstacle_top_z_m", surface)) + 0.03)
         up, _ = tcp_for_object([bottom[0], bottom[1], carry_z], orn, g)
         across, orn2 = tcp_for_object([xy[0], xy[1], carry_z], orn, g, dyaw)
         down, _ = tcp_for_object([xy[0], xy[1], surface + self.spec.hover_m], orn, g, dyaw)

@@ -75,6 +75,7 @@ class PlaceTarget:
     position_m: tuple[float, float, float]  # (x, y) of the object's centre, z of the surface
     yaw_rad: float | None = None
     container: str | None = None
+    closing_yaw_rad: float | None = None  # yaw of the fingers' closing axis wanted there (mod pi)
     clearance_m: float = 0.0  # free space around the object's footprint at this spot
     meta: dict = field(default_factory=dict)
 
