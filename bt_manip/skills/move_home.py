@@ -6,36 +6,62 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
-from ..plant.panda import Q_HOME
+from ..plant.panda import MAX_JOINT_SPEED_RADPS, Q_HOME
 from ..spec.base import NodeSpec
 from .motion import MotionSkill
 
-
 class MoveHomeSpec(NodeSpec):
-    """Go to the home pose: a straight TCP line under the speed limit, then the home joint angles."""
+    """Go home: straight up to a safe height, then a joint move to the home angles."""
 
-    speed_mps: float = Field(0.25, gt=0, le=1.0, description="TCP speed (m/s).")
-    timeout_s: float = Field(10.0, gt=0, le=60.0, description="Time allowed for the final joint move (s).")
+    speed_mps: float = Field(0.25, gt=0, le=1.0, description="TCP speed bound (m/s).")
+    safe_height_m: float = Field(0.30, ge=0.0, le=0.6, description="TCP height above the table to rise to "
+                                 "before the joint move (m).")
+    timeout_s: float = Field(20.0, gt=0, le=60.0, description="Time allowed for the joint move (s, excluding "
+                             "protective stops).")
 
 
 class MoveHome(MotionSkill):
-    """Cartesian line to the home TCP pose, then a slow joint move to the home configuration.
+    """Rise straight up (if lower than the safe height), then move the joints to the home angles.
 
-    SUCCESS when the arm is at the home joint angles (within 0.01 rad); FAILURE with ``TRACKING``
-    when the arm cannot follow, ``TIMEOUT`` when the joint move does not settle; RUNNING while moving.
+    The joint move is timed so that the TCP stays under ``speed_mps`` (its path is computed on the
+    kinematic copy of the arm beforehand); a joint move has no IK to drift into
+    odd configurations, which a straight TCP line home can when the wrist is near its limits.
+    SUCCESS when the arm is at the home angles (within 0.01 rad); FAILURE with ``IK_UNREACHABLE``
+    when the rise is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` when the
+    joint move does not finish in ``timeout_s``; RUNNING while moving.
     """
 
     def plan(self) -> None:
-        pos, orn = self.plant.arm.kin.fk(Q_HOME)
-        self.phases = [("to home pose", pos, orn, self.spec.speed_mps)]
+        arm = self.plant.arm
+        pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
         self.joint = None
+        z_safe = self.plant.table_top_z + self.spec.safe_height_m
+        if pos[2] < z_safe - 1e-3 and float(np.max(np.abs(arm.q() - np.array(Q_HOME)))) > 0.01:
+            goal = np.array([pos[0], pos[1], z_safe])
+            if self.check_reachable("safe height", goal, orn):
+                self.phases = [("rising", goal, orn, self.spec.speed_mps)]
+
+    def duration_for_speed(self, q0: np.ndarray, q1: np.ndarray, samples: int = 24) -> float:
+        """Shortest duration of the smoothstep joint move q0 -> q1 whose TCP speed stays under
+        ``speed_mps``, from the TCP path on the kinematic copy of the arm."""
+        kin = self.plant.arm.kin
+        us = np.linspace(0.0, 1.0, samples + 1)
+        pts = np.array([kin.fk(q0 + (u * u * (3 - 2 * u)) * (q1 - q0))[0] for u in us])
+        # At duration T the time between samples is T / samples: speed = step length * samples / T.
+        peak_step = float(np.max(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+        return 1.1 * peak_step * samples / self.spec.speed_mps
 
     def on_finished(self) -> Status:
         arm = self.plant.arm
         if self.joint is None:
-            if float(np.max(np.abs(arm.q() - np.array(Q_HOME)))) < 0.01:
+            q = arm.q()
+            dq = np.abs(np.array(Q_HOME) - q)
+            if float(np.max(dq)) < 0.01:
+                self.feedback_message = "home [joint error < 0.01 rad]"
                 return Status.SUCCESS
-            self.joint = arm.move_joints(Q_HOME, speed_frac=0.1)
+            t_needed = max(0.5, self.duration_for_speed(q, np.array(Q_HOME)))
+            frac = float(np.max(dq / np.array(MAX_JOINT_SPEED_RADPS))) / t_needed
+            self.joint = arm.move_joints(Q_HOME, speed_frac=min(1.0, max(1e-3, frac)))
             self.t_joint = self.active_now()
         jm = self.joint
         if jm["state"] == "done":
@@ -46,5 +72,5 @@ class MoveHome(MotionSkill):
         if self.active_now() - self.t_joint > self.spec.timeout_s:
             return self.fail("TIMEOUT", f"home joint move not done after {self.spec.timeout_s:.1f} s")
         err = float(np.max(np.abs(arm.q() - np.array(Q_HOME))))
-        self.feedback_message = f"to home joints [max error {err:.3f} rad]"
+        self.feedback_message = f"to the home angles [max error {err:.3f} rad]"
         return Status.RUNNING
