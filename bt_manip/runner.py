@@ -146,9 +146,9 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
             else:
                 run.ctx.clock.advance(tick_dt)
         run.status = "TIMEOUT" if timed_out else tree.root.status.name
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         run.status = "INTERRUPTED"
-        run.error = "interrupted by the user (Ctrl-C)"
+        run.error = f"interrupted ({exc})" if str(exc) else "interrupted by the user (Ctrl-C)"
     except Exception as exc:  # a skill or plugin raised: report it, keep the logs
         node = _failing_node(exc)
         run.status = "ERROR"
@@ -180,7 +180,7 @@ def make_report(run: Run, timed_out: bool) -> dict:
     success = tree_ok and all(c["ok"] for c in criteria) and not estop
     failure = None
     if run.status == "ERROR":
-        failure = {"node": None, "reason": "EXCEPTION", "message": run.error}
+        failure = {"node": run.error_node, "reason": "EXCEPTION", "message": run.error}
     elif run.status == "INTERRUPTED":
         failure = {"node": None, "reason": "INTERRUPTED", "message": run.error}
     elif timed_out:

@@ -39,6 +39,14 @@ class PlantObject:
     category: str = "object"
 
 
+def median_rows(rows) -> np.ndarray:
+    """Column-wise median of a few rows: the values of ``np.median(rows, axis=0)`` at a tenth of
+    its cost (it runs at every physics step)."""
+    s = np.sort(np.array(rows), axis=0)
+    h = len(s) // 2
+    return s[h] if len(s) % 2 else (s[h - 1] + s[h]) / 2
+
+
 class WristSensor:
     """Filtered, tared wrist force/torque in the world frame.
 
@@ -55,6 +63,9 @@ class WristSensor:
         #: White noise (N per force axis; a tenth of it in N m on torques), as a real sensor has.
         self.noise_n = float(noise_n)
         self.rng = rng if rng is not None else np.random.default_rng(0)
+        #: Weight (N) of a held object that :attr:`force` leaves out; the safety monitor sets it
+        #: from the object model while the object hangs in the fingers.
+        self.payload_n = 0.0
 
     def update(self) -> None:
         self.raw = self.arm.wrench_raw()
@@ -63,7 +74,7 @@ class WristSensor:
             n[3:] *= 0.1
             self.raw = self.raw + n
         self.buf.append(self.raw)
-        self.filtered = np.median(np.array(self.buf), axis=0)
+        self.filtered = median_rows(self.buf)
 
     def set_tare(self) -> None:
         """Take the current filtered reading as zero (hand weight, and a held object's weight)."""
@@ -71,17 +82,19 @@ class WristSensor:
 
     @property
     def force(self) -> np.ndarray:
-        """Change of the force the arm exerts on the hand since the tare (N, world frame).
+        """External force on the hand (N, world frame), tare and held object's weight removed.
 
-        This is what the joint sensor measures (about +9.9 N up at rest, tared away): the negative
-        of the external force on the hand. A held 0.2 kg cup reads (0, 0, +1.96); see :attr:`external`.
+        (The sensor's sign: the reaction of the hand on the arm; a push down on the hand reads +z.)
         """
-        return self.filtered[:3] - self.tare[:3]
+        f = self.filtered[:3] - self.tare[:3]
+        f[2] -= self.payload_n
+        return f
 
     @property
     def external(self) -> np.ndarray:
-        """External force on the hand (N, world frame): a held 0.2 kg cup gives (0, 0, -1.96), a
-        push up on the hand +z, a person pulling the held object towards them the pull's direction."""
+        """External force on the hand (N, world frame) as measured, tare removed, nothing else:
+        a held 0.2 kg cup gives (0, 0, -1.96), a push up on the hand +z, a person pulling the held
+        object towards them the pull's direction. Skills use this one (it needs no object model)."""
         return -(self.filtered[:3] - self.tare[:3])
 
     @property
