@@ -91,6 +91,13 @@ class WristSensor:
         return f
 
     @property
+    def external(self) -> np.ndarray:
+        """External force on the hand (N, world frame) as measured, tare removed, nothing else:
+        a held 0.2 kg cup gives (0, 0, -1.96), a push up on the hand +z, a person pulling the held
+        object towards them the pull's direction. Skills use this one (it needs no object model)."""
+        return -(self.filtered[:3] - self.tare[:3])
+
+    @property
     def force_n(self) -> float:
         return float(np.linalg.norm(self.force))
 
