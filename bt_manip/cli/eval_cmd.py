@@ -64,12 +64,14 @@ def print_summary(report: dict, args=None) -> None:
           f"seeds {s0}-{s1}, {report['backend']} backend, {workers} workers, "
           f"{report['wall_time_s']:.1f} s wall ({report['episodes_per_s']:.2f} episodes/s)")
     if report["failures_by_reason"]:
-        parts = []
+        rows = {r["seed"]: r for r in report["per_episode"]}
+        print("failures:")
         for reason, count in report["failures_by_reason"].items():
             seeds = report["failure_seeds"][reason]
             shown = ", ".join(map(str, seeds[:8])) + (", ..." if len(seeds) > 8 else "")
-            parts.append(f"{reason} {count} (seeds {shown})")
-        print("failures: " + "; ".join(parts))
+            first = rows[seeds[0]]
+            where = f"{first['node']}: " if first.get("node") else ""
+            print(f"  {reason} {count} (seeds {shown}); seed {seeds[0]}: {where}{first.get('message') or ''}")
         first = min(s for seeds in report["failure_seeds"].values() for s in seeds)
         cmd = ["bt-run", report["file"], "--seed", str(first)]
         if args is not None and getattr(args, "scene", None):

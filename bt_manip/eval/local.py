@@ -1,6 +1,6 @@
 """The local backend: episodes in a pool of worker processes on this machine.
 
-Each worker is its own Python process (``python -m bt_manip.eval.worker``) with its own pybullet
+Each worker is its own Python process (:mod:`bt_manip.eval.worker`) with its own pybullet
 clients, and runs one episode at a time. The parent hands out episodes one by one over a pipe per
 worker, so it always knows which episode each worker holds: when a worker dies (a segfault in a
 native library, ``os._exit`` in a plugin, the OOM killer), that episode becomes a failure with
@@ -20,6 +20,24 @@ from multiprocessing.connection import Connection, wait
 from typing import Callable, Iterable
 
 from .episode import EpisodeJob, exception_row, run_episode
+
+
+#: The worker's start: pybullet prints its build time to stderr from C when imported (and importing
+#: bt_manip imports it); that line would cut through the progress bar, so it goes to /dev/null.
+_BOOT = """
+import ctypes, os, sys
+saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+os.dup2(devnull, 2)
+try:
+    import pybullet
+finally:
+    ctypes.CDLL(None).fflush(None)
+    os.dup2(saved, 2)
+    os.close(saved)
+    os.close(devnull)
+from bt_manip.eval.worker import main
+sys.exit(main(sys.argv[1:]))
+"""
 
 
 def _death(exitcode: int | None) -> str:
@@ -42,7 +60,7 @@ class _Worker:
         from_r, from_w = os.pipe()
         try:
             self.proc = subprocess.Popen(
-                [sys.executable, "-m", "bt_manip.eval.worker", str(to_r), str(from_w)],
+                [sys.executable, "-c", _BOOT, str(to_r), str(from_w)],
                 pass_fds=(to_r, from_w), stdin=subprocess.DEVNULL, stdout=2,
             )
         finally:

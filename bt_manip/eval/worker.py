@@ -1,33 +1,17 @@
-"""An evaluation worker process: ``python -m bt_manip.eval.worker IN_FD OUT_FD``.
+"""An evaluation worker process: :func:`main` with ``IN_FD OUT_FD`` (started by the local backend).
 
 It reads pickled messages on ``IN_FD`` (first ``(sys.path, episode function)``, then one
 :class:`~bt_manip.eval.episode.EpisodeJob` at a time, ``None`` to stop) and answers each job with its
 row on ``OUT_FD``. A fresh interpreter rather than a fork: no pybullet client, thread or lock of the
 parent is inherited, and the parent's ``__main__`` is never re-imported. Its own stdout goes to the
-parent's stderr (native libraries print there), so ``bt eval``'s stdout stays the summary.
+parent's stderr, so ``bt eval``'s stdout stays the summary.
 """
 
 from __future__ import annotations
 
-import ctypes
-import os
 import signal
 import sys
 from multiprocessing.connection import Connection
-
-
-def _import_pybullet_quietly() -> None:
-    """pybullet prints its build time to stderr from C on import; keep it out of the progress bar."""
-    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 2)
-        import pybullet  # noqa: F401
-
-        ctypes.CDLL(None).fflush(None)
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(devnull)
 
 
 def main(argv: list[str]) -> int:
@@ -37,7 +21,6 @@ def main(argv: list[str]) -> int:
         import pickle
 
         sys.path[:] = pickle.loads(conn_in.recv_bytes())
-        _import_pybullet_quietly()
         episode = pickle.loads(conn_in.recv_bytes())
         from .episode import safe_episode
 
