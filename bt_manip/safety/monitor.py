@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING, Iterable
 import numpy as np
 import pybullet as p
 
-from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_MPS, ImpedanceParams
+from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, TCP_LINK, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_MPS, ImpedanceParams
 from .limits import SafetySpec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -66,16 +66,21 @@ REACTION_TIME_S = 2.0 / 240.0
 TRACKING_MARGIN = 0.95
 #: During a handover hold the arm counts as still below this TCP speed (m/s).
 HOLD_STILL_MPS = 0.02
-#: Compliance ends when the external force falls below this fraction of max_force_n.
-RELEASE_FRACTION = 0.5
-#: ... and not before the arm has yielded for this long (s).
-MIN_YIELD_S = 0.2
+#: Compliance ends once the external force has stayed below this (N, or a quarter of max_force_n
+#: if that is lower) for MIN_RELEASE_S: the push is over, not just weaker. Ending it any earlier
+#: makes the arm stiff again against a hand that still pushes, and the force jumps.
+RELEASE_FORCE_N = 5.0
+MIN_RELEASE_S = 0.2
 #: A speed above the limit by more than this (m/s) counts as a violation in the statistics.
 VIOLATION_TOL_MPS = 1e-3
 #: Bound on the speed of any point of the robot or what it carries (TCP capped at 1.0 m/s).
 ROBOT_POINT_SPEED_BOUND_MPS = 1.5
 #: Every person-robot pair is measured at least this often, even when it cannot be the nearest.
 REFRESH_S = 0.1
+#: Links below the wrist's force sensor: the hand, the fingers and the TCP frame. During a handover
+#: a person may touch these (the force rules govern); anywhere else a touch is a collision, since
+#: the wrist sensor would not feel it.
+SENSED_LINKS = frozenset({HAND_LINK, FINGER_JOINTS[0], FINGER_JOINTS[1], TCP_LINK})
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
 
@@ -144,6 +149,8 @@ class SafetyMonitor:
         self._ratio = 1.0
         self._handover_latch = False
         self._comp_since = 0.0
+        self._calm_since: float | None = None
+        self._stop_cause = "human_distance"
         self._estop_body: int | None = None
         self._nearest = ""
         self._weights: deque[float] = deque(maxlen=5)
@@ -267,12 +274,13 @@ class SafetyMonitor:
             closing = (self.limits.human_speed_mps * t_stop + v_now * REACTION_TIME_S
                        + v_now * v_now / (2 * STOP_DECEL_MPS2))
             cap = self.speed_limit(d - closing)
-            if speed > 0.02:
-                self._ratio = u_max / speed
+            v_path = arm.path_speed_mps
+            if v_path > 0.01:  # how fast a point moves toward the person per m/s of commanded speed
+                self._ratio = u_max / v_path
             cap = cap / max(1.0, self._ratio)
         cap *= TRACKING_MARGIN
-        if self.handover_hold or self._handover_latch:
-            cap = 0.0
+        if self.handover_hold or self._handover_latch or arm.impedance.active:
+            cap = 0.0  # held still for the handover; or yielding to a push instead of pressing on
         arm.speed_cap_mps = cap
         self.commanded_cap_mps = cap
         self.speed_limit_mps = max(limit, YIELD_SPEED_MPS) if arm.impedance.active else limit
@@ -296,20 +304,26 @@ class SafetyMonitor:
 
     def _external_force(self, plant: "Plant", held: int | None) -> np.ndarray:
         """External force on the hand (N, world frame, as a force on the robot): the wrist reading,
-        tared, minus the held object's weight while nothing else supports it."""
-        weight = 0.0
-        if held is not None and not self._supported(plant, held):
+        tared, minus the part of the held object's weight that the hand carries.
+
+        The weight comes from the object model; the part the hand carries is the weight less what a
+        support (the table, a tray) still bears, so that lift-off and set-down do not look like a
+        push. The compensation goes through the same running median as the wrist signal."""
+        carried = 0.0
+        if held is not None:
             weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
-        # The same running median as the wrist signal, so lift-off and set-down line up with it.
-        self._weights.append(weight)
+            carried = max(0.0, weight - self._support_force(plant, held))
+        self._weights.append(carried)
         plant.wrist.payload_n = statistics.median(self._weights)  # np.median's value, 20x cheaper on 5 floats
         return -plant.wrist.force
 
-    def _supported(self, plant: "Plant", body: int) -> bool:
+    def _support_force(self, plant: "Plant", body: int) -> float:
+        """Vertical force (N) that bodies other than the robot and people exert on ``body``."""
+        up = 0.0
         for pt in p.getContactPoints(bodyA=body, physicsClientId=plant.client):
             if pt[2] != plant.robot and pt[2] not in plant.human_body_ids:
-                return True
-        return False
+                up += pt[9] * pt[7][2]  # the normal on B (the support) points toward A (the object)
+        return max(0.0, up)
 
     def _separation(self, plant: "Plant", held: int | None) -> tuple[float | None, list]:
         """Nearest person-robot distance, with exact minimum and few queries.
@@ -404,6 +418,7 @@ class SafetyMonitor:
         t = self.plant.sim_time
         if fn > lim.estop_force_n:
             self.latch("force", fn, lim.estop_force_n, "filtered wrist force, held object's weight removed")
+        release = min(RELEASE_FORCE_N, 0.25 * lim.compliance_force_n)
         if fn > lim.compliance_force_n:
             if not imp.active:
                 imp.active = True
@@ -411,10 +426,17 @@ class SafetyMonitor:
                 self._event("compliance", "force", fn, lim.compliance_force_n,
                             f"yielding along the push ({lim.impedance}, "
                             f"K {imp.k.min():.0f}..{imp.k.max():.0f} N/m)")
-        elif imp.active and fn < RELEASE_FRACTION * lim.compliance_force_n and t - self._comp_since >= MIN_YIELD_S:
+        if not imp.active:
+            return
+        if fn >= release:
+            self._calm_since = None
+        elif self._calm_since is None:
+            self._calm_since = t
+        elif t - self._calm_since >= MIN_RELEASE_S:
             imp.active = False
-            self._event("compliance_end", "force", fn, RELEASE_FRACTION * lim.compliance_force_n,
-                        f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm")
+            self._calm_since = None
+            self._event("compliance_end", "force", fn, release,
+                        f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm over {t - self._comp_since:.2f} s")
 
     def _handover_state(self, d: float | None, speed: float) -> bool:
         """Is the distance e-stop suspended by the handover exception at this step?"""
@@ -426,7 +448,7 @@ class SafetyMonitor:
             return False
         return speed < HOLD_STILL_MPS or self.plant.arm.impedance.active
 
-    def _allowed_contacts(self, plant: "Plant", held: int | None, exempt: bool) -> set[int]:
+    def _allowed_contacts(self, plant: "Plant", held: int | None) -> set[int]:
         objs = set(self.grasp_targets)
         if held is not None:
             objs.add(held)
@@ -436,8 +458,6 @@ class SafetyMonitor:
             for pt in p.getContactPoints(bodyA=b, physicsClientId=plant.client):
                 if pt[2] != plant.robot and pt[2] not in humans:
                     allowed.add(pt[2])  # the surface it rests on
-        if exempt:
-            allowed |= humans
         return allowed
 
     def _collision_rules(self, plant: "Plant", held: int | None, exempt: bool) -> None:
@@ -451,9 +471,12 @@ class SafetyMonitor:
             if body == plant.robot or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
                 continue
             if allowed is None:
-                allowed = self._allowed_contacts(plant, held, exempt)
+                allowed = self._allowed_contacts(plant, held)
+                humans = set(plant.human_body_ids)
             if body in allowed:
                 continue
+            if exempt and body in humans and pt[3] in SENSED_LINKS:
+                continue  # a handover: the person's hand on the hand, where the wrist senses force
             hits[(pt[3], body)] = hits.get((pt[3], body), 0.0) + float(pt[9])
         if hits:
             (link, body), force = max(hits.items(), key=lambda kv: kv[1])
@@ -473,11 +496,13 @@ class SafetyMonitor:
                 value = self.force_n if cause == "force" else (d if d is not None else 0.0)
                 lim = self.limits.compliance_force_n if cause == "force" else self.limits.protective_stop_distance_m
                 self._event("protective_stop", cause, value, lim, self._nearest if cause == "human_distance" else "")
+                self._stop_cause = cause
             self.protective_stop_time_s += dt
             self.stop_run_s += dt
         elif self.protective_stop:
-            self._event("resume", "human_distance", d if d is not None else self.query_distance_m,
-                        self.limits.protective_stop_distance_m, f"stopped {self.stop_run_s:.2f} s")
+            if self.estop is None:  # (an emergency stop that takes over is its own event)
+                self._event("resume", self._stop_cause, d if d is not None else self.query_distance_m,
+                            self.limits.protective_stop_distance_m, f"stopped {self.stop_run_s:.2f} s")
             self.stop_run_s = 0.0
         self.protective_stop = stopped
 
