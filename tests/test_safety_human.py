@@ -36,10 +36,8 @@ humans:
 """
 
 
-@pytest.fixture(scope="module")
-def approach_run(tmp_path_factory):
-    """pick_cup inside a 10 s timeout, in the human approach scene (the person stops it ~2.6 s)."""
-    d = tmp_path_factory.mktemp("approach")
+def _approach(d, duration_s: float):
+    """pick_cup inside a timeout of ``duration_s`` in the human approach scene (the person stops it)."""
     task = d / "t.yaml"
     task.write_text(textwrap.dedent("""\
         task: pick_cup_timed
@@ -47,16 +45,21 @@ def approach_run(tmp_path_factory):
         safety: {max_force_n: 40}
         tree:
           timeout:
-            duration_s: 10.0
+            duration_s: {duration_s}
             child:
               sequence:
-        """).replace("{SIM}", str(SIM)) + indent(PICK, 16)
+        """).replace("{SIM}", str(SIM)).replace("{duration_s}", repr(duration_s)) + indent(PICK, 16)
         + "success:\n  - object_lifted: {object: cup, min_height_m: 0.10}\n")
     probe = StepProbe()
     trace = d / "trace.jsonl"
     report = run_task(bt_manip.load_task(task), seed=0, scene=SIM / "table_cup_human_approach.yaml",
                       observers=[TraceWriter(trace), probe])
     return report, read_trace(trace), probe
+
+
+@pytest.fixture(scope="module")
+def approach_run(tmp_path_factory):
+    return _approach(tmp_path_factory.mktemp("approach"), 60.0)
 
 
 def test_person_approaches_robot_stops_resumes_and_succeeds(approach_run):
@@ -70,12 +73,17 @@ def test_person_approaches_robot_stops_resumes_and_succeeds(approach_run):
     assert cup["position_m"][2] - cup["initial_position_m"][2] > 0.13
 
 
-def test_time_in_protective_stops_does_not_count_toward_timeouts(approach_run):
+def test_time_in_protective_stops_does_not_count_toward_timeouts(approach_run, tmp_path):
     report, trace, probe = approach_run
     stopped = report["safety"]["protective_stop_time_s"]
     assert stopped > 1.0
-    # The run took longer than the 10 s timeout in sim time, and finished within it in active time.
-    assert report["sim_time_s"] > 10.0 > report["sim_time_s"] - stopped
+    # A timeout between the active time and the sim time of the same (deterministic) episode: the
+    # run takes longer than the timeout in sim time and still succeeds, because stops do not count.
+    active = report["sim_time_s"] - stopped
+    duration = round(active + stopped / 2, 3)
+    again, _, _ = _approach(tmp_path, duration)
+    assert again["exit_code"] == 0, again["failure"]
+    assert again["sim_time_s"] > duration > again["sim_time_s"] - again["safety"]["protective_stop_time_s"]
 
 
 def test_speed_limit_holds_on_every_tick_and_every_step(approach_run):
