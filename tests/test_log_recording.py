@@ -124,6 +124,14 @@ def test_camera_frame_of_detect_object(pick_run):
     assert rrd.latest("world/camera", "Pinhole:resolution", 1) == [[320.0, 240.0]]
 
 
+def test_default_blueprint_lays_out_tree_scene_plots_and_log(pick_run):
+    views = pick_run[2].blueprint_views
+    assert views["tree"] == "Graph" and views["scene"] == "3D" and views["events"] == "TextLog"
+    assert views["node status and safety mode"] == "StateTimeline"
+    assert views["forces (N)"] == views["distance to person (m)"] == "TimeSeries"
+    assert views["camera rgb"] == "2D"
+
+
 def test_success_summary_is_the_last_event(pick_run):
     report, _, rrd, _ = pick_run
     texts = rrd.texts("log/events")
@@ -240,3 +248,71 @@ def test_person_distance_and_protective_stop(tmp_path):
     assert dict(rrd.series("signals/speed/cap_mps"))[t_stop] < 0.01
     assert dict(rrd.series("signals/speed/limit_mps"))[t_stop] < 0.01
     assert dict(dist)[t_stop] < 0.3 + 0.05
+
+
+def _obj_vertices(blob) -> np.ndarray:
+    text = bytes(blob[0]).decode(errors="replace")
+    return np.array([[float(x) for x in ln.split()[1:4]] for ln in text.splitlines() if ln.startswith("v ")])
+
+
+def _quat_matrix(q) -> np.ndarray:
+    from bt_manip.plant.geometry import quat_to_matrix
+
+    return quat_to_matrix(q)
+
+
+def _logged_points(rrd, link: str, tick: int) -> np.ndarray:
+    """World positions of the vertices of every mesh logged under ``link``, at ``tick``."""
+    pos = np.array(rrd.latest(link, "Transform3D:translation", tick)[0])
+    rot = _quat_matrix(rrd.latest(link, "Transform3D:quaternion", tick)[0])
+    pts = []
+    k = 0
+    while f"{link}/v{k}" in rrd.entities():
+        shape = f"{link}/v{k}"
+        v = _obj_vertices(rrd.static(shape, "Asset3D:blob")) * np.array(rrd.static(shape, "Transform3D:scale")[0])
+        v = v @ _quat_matrix(rrd.static(shape, "Transform3D:quaternion")[0]).T
+        pts.append((v + np.array(rrd.static(shape, "Transform3D:translation")[0])) @ rot.T + pos)
+        k += 1
+    return np.vstack(pts)
+
+
+def test_logged_meshes_sit_where_pybullet_has_the_bodies(tmp_path):
+    """Each logged mesh, placed by its logged link pose and shape offset, lies where pybullet has it."""
+    import pybullet as p
+
+    links = {"world/robot/base": -1, "world/robot/panda_link4": 3, "world/robot/panda_hand": 8}
+
+    class Truth3D:
+        def on_start(self, run):
+            pass
+
+        def on_tick(self, run):
+            pl, c = run.plant, run.plant.client
+            self.tick = run.tick
+            self.points = {}
+            for ent, li in links.items():  # pybullet's collision frame: the inertial frame x local frame
+                if li < 0:
+                    com = p.getBasePositionAndOrientation(pl.robot, physicsClientId=c)
+                else:
+                    com = p.getLinkState(pl.robot, li, computeForwardKinematics=1, physicsClientId=c)[:2]
+                cs = p.getCollisionShapeData(pl.robot, li, physicsClientId=c)[0]
+                wpos, worn = p.multiplyTransforms(com[0], com[1], cs[5], cs[6])
+                with open(cs[4].decode(), "rb") as f:
+                    v = _obj_vertices([f.read()])
+                self.points[ent] = v @ _quat_matrix(worn).T + np.array(wpos)
+            self.table = p.getAABB(pl.table, -1, physicsClientId=c)
+
+        def on_end(self, run, report):
+            pass
+
+    truth = Truth3D()
+    path = tmp_path / "m.rrd"
+    run_task(bt_manip.load_task(TASKS / "pick_cup.yaml"), seed=0, observers=[RerunRecorder(path), truth])
+    rrd = read_recording(path)
+    for link, expected in truth.points.items():
+        got = _logged_points(rrd, link, truth.tick)
+        assert got.shape == expected.shape and np.max(np.linalg.norm(got - expected, axis=1)) < 1e-3, link
+    lo, hi = truth.table  # the collision box is the table top; the drawn legs reach the floor
+    table = _logged_points(rrd, "world/table/base", truth.tick)
+    assert np.allclose(table.min(axis=0)[:2], lo[:2], atol=0.01) and np.allclose(table.max(axis=0), hi, atol=0.01)
+    assert table.min(axis=0)[2] == pytest.approx(0.0, abs=0.01)

@@ -25,6 +25,16 @@ class Recording:
 
         self.path = Path(path)
         reader = RrdReader(self.path)
+        #: View name -> view class ('Graph', '3D', 'TimeSeries', ...) of the default blueprint.
+        self.blueprint_views: dict[str, str] = {}
+        for store in reader.blueprints():
+            for chunk in reader.stream(store=store):
+                b = chunk.to_record_batch()
+                if "ViewBlueprint:display_name" in b.schema.names:
+                    for name, cls in zip(b.column("ViewBlueprint:display_name").to_pylist(),
+                                         b.column("ViewBlueprint:class_identifier").to_pylist()):
+                        if name and cls:
+                            self.blueprint_views[name[0]] = cls[0]
         #: entity path -> list of (timeline columns as int lists, component columns as python lists)
         self.chunks: dict[str, list[tuple[dict[str, list[int]], dict[str, list[Any]]]]] = defaultdict(list)
         for chunk in reader.stream():
