@@ -46,9 +46,10 @@ def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task, sig):
         tree:
           running: {}
         """)
-    rrd_path, report_path = tmp_path / "w.rrd", tmp_path / "w.json"
+    rrd_path, report_path, mcap_path = tmp_path / "w.rrd", tmp_path / "w.json", tmp_path / "w.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "bt_manip", "run", str(task), "--rerun", str(rrd_path), "--report", str(report_path)],
+        [sys.executable, "-m", "bt_manip", "run", str(task), "--rerun", str(rrd_path), "--report", str(report_path),
+         "--mcap", str(mcap_path)],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
@@ -77,6 +78,26 @@ def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task, sig):
     ticks = [t for t, _ in rrd.series("signals/force/wrist_n")]
     assert ticks == list(range(1, report["ticks"] + 1))
     assert list(rrd.node_statuses(report["ticks"]).values()) == ["RUNNING"]
+    # The ROS 2 bag is finished too: a summary, and every topic up to the same control step.
+    from mcap.reader import make_reader
+
+    with open(mcap_path, "rb") as f:
+        counts = make_reader(f).get_summary().statistics.channel_message_counts
+    assert len(counts) == 5 and len(set(counts.values())) == 1
+    assert min(counts.values()) >= (report["ticks"] - 1) * 8 + 1  # the start, 8 physics steps per tick
+
+
+def test_signals_wait_until_a_record_is_written():
+    from bt_manip.log.signals import deferred_signals
+
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_signals():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            done.append("rest of the block ran")
+    assert done == ["rest of the block ran"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 PLUGIN = '''\

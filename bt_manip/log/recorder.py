@@ -53,6 +53,7 @@ from .camera_log import CameraLogger
 from .columns import ColumnBatch
 from .markers import MarkerLogger
 from .scene3d import SceneLogger
+from .signals import deferred_signals
 from .tree_log import TreeLogger
 
 RECORD_MODES = ("failures", "all", "none")
@@ -126,6 +127,19 @@ class RerunRecorder:
 
     # -- observer protocol -------------------------------------------------------------------
     def on_start(self, run) -> None:
+        with deferred_signals():
+            self._start(run)
+
+    def on_tick(self, run) -> None:
+        with deferred_signals():
+            self._tick(run)
+
+    def on_end(self, run, report: dict) -> None:
+        with deferred_signals():  # a second Ctrl-C waits until the file is closed
+            self._end(run, report)
+
+    # -- parts -------------------------------------------------------------------------------
+    def _start(self, run) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         plant = run.plant
         self.rec = rec = rr.RecordingStream(
@@ -144,6 +158,7 @@ class RerunRecorder:
         self.n_failures = 0
         self.n_events = 0
         self.ticks_since_flush = 0
+        self.last_tick = 0
         self.last_tcp = None
         self.last_goal = None
         self.last_mode = None
@@ -157,8 +172,9 @@ class RerunRecorder:
         self._set_time(0, float(run.sim_time))
         rec.log("log/events", rr.TextLog(f"start: task {run.task.task}, seed {run.seed}", level="INFO"))
 
-    def on_tick(self, run) -> None:
+    def _tick(self, run) -> None:
         tick, t = run.tick, float(run.sim_time)
+        self.last_tick = tick
         self._set_time(tick, t)
         self.tree.tick(tick, t)
         self.markers.tick()
@@ -174,7 +190,7 @@ class RerunRecorder:
             self.batch.flush()
             self.ticks_since_flush = 0
 
-    def on_end(self, run, report: dict) -> None:
+    def _end(self, run, report: dict) -> None:
         rec = self.rec
         if rec is None:
             return
@@ -199,13 +215,14 @@ class RerunRecorder:
                     pass
                 report["log"] = None
 
-    # -- parts -------------------------------------------------------------------------------
     def _set_time(self, tick: int, t: float) -> None:
         self.rec.set_time("tick", sequence=tick)
         self.rec.set_time("sim_time", duration=t)
 
     def _finish(self, run, report: dict) -> None:
         rec = self.rec
+        if run.tick > self.last_tick:  # interrupted between the tick and this recorder's turn
+            self._tick(run)
         # A run that ended inside a tick (an exception, Ctrl-C) ended during tick ``run.tick + 1``.
         mid_tick = run.status in ("ERROR", "INTERRUPTED")
         tick = run.tick + 1 if mid_tick else run.tick

@@ -27,6 +27,8 @@ from pathlib import Path
 
 from mcap_ros2.writer import Writer
 
+from .signals import deferred_signals
+
 _SEP = "=" * 80 + "\n"
 
 
@@ -88,6 +90,10 @@ class McapRecorder:
 
     # -- observer protocol -------------------------------------------------------------------
     def on_start(self, run) -> None:
+        with deferred_signals():
+            self._start(run)
+
+    def _start(self, run) -> None:
         self.plant = run.plant
         if self.plant is None:
             return
@@ -109,6 +115,10 @@ class McapRecorder:
         pass
 
     def on_end(self, run, report: dict) -> None:
+        with deferred_signals():
+            self._end(run, report)
+
+    def _end(self, run, report: dict) -> None:
         if self.writer is None:
             return
         try:
@@ -124,7 +134,8 @@ class McapRecorder:
     def _hook(self, plant) -> None:
         self._steps += 1
         if self._steps % self.period_steps == 0:
-            self.write(plant)
+            with deferred_signals():  # never half a record
+                self.write(plant)
 
     def _target(self, arm):
         m = arm.motion
