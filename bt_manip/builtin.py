@@ -9,7 +9,8 @@ from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
-from .skills import approach, close_gripper, detect_object, lift, open_gripper, plan_grasp, retreat
+from .skills import (approach, close_gripper, detect_object, handover, lift, move_home, open_gripper, place,
+                     plan_grasp, plan_place, retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -38,11 +39,18 @@ def register_builtins(reg: Registry) -> None:
     # skills
     reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
     reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)
+    reg.register("plan_place", plan_place.PlanPlaceSpec, plan_place.PlanPlace)
     reg.register("approach", approach.ApproachSpec, approach.Approach, motion=True)
     reg.register("close_gripper", close_gripper.CloseGripperSpec, close_gripper.CloseGripper, motion=True)
     reg.register("open_gripper", open_gripper.OpenGripperSpec, open_gripper.OpenGripper, motion=True)
     reg.register("lift", lift.LiftSpec, lift.Lift, motion=True)
     reg.register("retreat", retreat.RetreatSpec, retreat.Retreat, motion=True)
+    reg.register("transport", transport.TransportSpec, transport.Transport, motion=True)
+    reg.register("place", place.PlaceSpec, place.Place, motion=True)
+    reg.register("move_home", move_home.MoveHomeSpec, move_home.MoveHome, motion=True)
+    reg.register("handover", handover.HandoverSpec, handover.Handover, motion=True)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)
+    reg.register_criterion("handed_over", criteria.HandedOverSpec, criteria.handed_over)
+    reg.register_criterion("all_in_container", criteria.AllInContainerSpec, criteria.all_in_container)
