@@ -75,6 +75,9 @@ MIN_RELEASE_S = 0.2
 VIOLATION_TOL_MPS = 1e-3
 #: Bound on the speed of any point of the robot or what it carries (TCP capped at 1.0 m/s).
 ROBOT_POINT_SPEED_BOUND_MPS = 1.5
+#: Distance queries reach this far beyond the nearest distance of the step before (m); robot
+#: links within it of the nearest distance are held to the speed limit when moving toward a person.
+NEAR_BAND_M = 0.5
 #: Every person-robot pair is measured at least this often, even when it cannot be the nearest.
 REFRESH_S = 0.1
 #: Links below the wrist's force sensor: the hand, the fingers and the TCP frame. During a handover
@@ -326,18 +329,23 @@ class SafetyMonitor:
         return max(0.0, up)
 
     def _separation(self, plant: "Plant", held: int | None) -> tuple[float | None, list]:
-        """Nearest person-robot distance, with exact minimum and few queries.
+        """Nearest person-robot distance, exact, with few and short queries.
 
         Each (person part, robot or held object) pair keeps its last measured distance; its lower
         bound shrinks at the fastest speed people and robot can close. A pair is measured again
         when its bound could make it the nearest, or every REFRESH_S; pairs known to be beyond the
-        sensing range are not measured at all. Returns (distance or None, closest points per pair).
+        sensing range are not measured at all. Queries reach NEAR_BAND_M beyond the last nearest
+        distance (a pair farther than that cannot be the nearest within one step), which keeps
+        them short (pybullet's cost grows with the link pairs in range). Returns the distance (None
+        when nobody is within the sensing range) and the closest points of each measured pair.
         """
         humans = plant.human_body_ids
         if not humans:
             return None, []
         t = plant.sim_time
-        q = self.query_distance_m
+        q_max = self.query_distance_m
+        last = self.human_distance_m
+        q = q_max if last is None else min(q_max, last + NEAR_BAND_M)
         vb = self.human_max_speed_mps + ROBOT_POINT_SPEED_BOUND_MPS
         robot_side = [plant.robot] + ([held] if held is not None else [])
         cands = []
@@ -352,20 +360,19 @@ class SafetyMonitor:
         nearest = None
         for lb, hb, rb, rec in cands:
             stale = rec is None or t - rec[1] >= REFRESH_S
-            if lb >= q and not stale:
-                continue
-            if lb > best and not stale:
-                pts_all.append((rb, rec[2]))
+            if not stale and (lb >= q or lb > best):
+                if rec[2] and lb <= best + NEAR_BAND_M:
+                    pts_all.append((rb, rec[2]))
                 continue
             pts = p.getClosestPoints(hb, rb, q, physicsClientId=plant.client)
-            dist = min((pt[8] for pt in pts), default=q)
+            dist = min((pt[8] for pt in pts), default=q)  # nothing in range: at least q away
             self._pairs[(hb, rb)] = (dist, t, pts)
             if pts:
                 pts_all.append((rb, pts))
                 if dist < best:
                     best = dist
                     nearest = min(pts, key=lambda pt: pt[8])
-        if best >= q:
+        if best >= q_max:
             return None, []
         if nearest is not None:
             link = self.link_names.get(nearest[4], str(nearest[4])) if nearest[2] == plant.robot else plant.body_name(nearest[2])
@@ -373,10 +380,11 @@ class SafetyMonitor:
         return max(0.0, float(best)), pts_all
 
     def _toward_speed(self, plant: "Plant", link_pts: list, held: int | None) -> float:
-        """Fastest speed (m/s) at which any robot point near a person moves toward that person.
+        """Fastest speed (m/s) at which a robot point moves toward the nearest part of a person.
 
-        The fingers count as carried by the hand: their own stroke (at most 0.1 m/s, under the grip
-        force limit) is the gripper's business, not a motion of the arm.
+        Every robot link (and the held object) within NEAR_BAND_M of the nearest distance counts,
+        at its point nearest a person. The fingers count as carried by the hand: their own stroke
+        (at most 0.1 m/s, under the grip force limit) is the gripper's business, not the arm's.
         """
         if not link_pts:
             return 0.0
@@ -384,14 +392,15 @@ class SafetyMonitor:
         for rb, pts in link_pts:
             for pt in pts:
                 key = (rb, pt[4])
-                if key not in nearest or pt[8] < nearest[key][8]:
+                old = nearest.get(key)
+                if old is None or pt[8] < old[8]:
                     nearest[key] = pt
         c = plant.client
         rigid = {FINGER_JOINTS[0]: HAND_LINK, FINGER_JOINTS[1]: HAND_LINK}
         links = sorted({rigid.get(k[1], k[1]) for k in nearest if k[0] == plant.robot and k[1] >= 0})
         states = dict(zip(links, p.getLinkStates(plant.robot, links, computeLinkVelocity=1, physicsClientId=c))) if links else {}
-        rows = []
-        for (rb, link), pt in nearest.items():
+        u_max = 0.0
+        for (rb, link), pt in nearest.items():  # plain floats: a few dozen points, every step
             if rb == plant.robot:
                 if link < 0:
                     continue
@@ -400,16 +409,21 @@ class SafetyMonitor:
             else:
                 com = p.getBasePositionAndOrientation(rb, physicsClientId=c)[0]
                 v, w = p.getBaseVelocity(rb, physicsClientId=c)
-            rows.append((*com, *v, *w, *pt[6], *pt[5], *pt[7]))
-        if not rows:
-            return 0.0
-        a = np.array(rows)
-        com, v, w, on_robot, on_human, normal = a[:, 0:3], a[:, 3:6], a[:, 6:9], a[:, 9:12], a[:, 12:15], a[:, 15:18]
-        n = on_human - on_robot
-        nn = np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.where(nn > 1e-6, n / np.maximum(nn, 1e-12), normal)
-        vp = v + np.cross(w, on_robot - com)
-        return float(max(0.0, np.max(np.sum(vp * n, axis=1))))
+            (rx, ry, rz), (hx, hy, hz) = pt[6], pt[5]
+            nx, ny, nz = hx - rx, hy - ry, hz - rz
+            nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if nn > 1e-6:
+                nx, ny, nz = nx / nn, ny / nn, nz / nn
+            else:
+                nx, ny, nz = pt[7]
+            ax, ay, az = rx - com[0], ry - com[1], rz - com[2]
+            vx = v[0] + w[1] * az - w[2] * ay
+            vy = v[1] + w[2] * ax - w[0] * az
+            vz = v[2] + w[0] * ay - w[1] * ax
+            u = vx * nx + vy * ny + vz * nz
+            if u > u_max:
+                u_max = u
+        return u_max
 
     # -- rules -----------------------------------------------------------------------------------
     def _force_rules(self, fn: float) -> None:
