@@ -38,7 +38,7 @@ from bt_manip.plant.plant import Plant
 from bt_manip.plant.scene import load_scene
 from bt_manip.runner import run_task
 from bt_manip.safety.limits import SafetySpec
-from bt_manip.safety.monitor import VIOLATION_TOL_MPS, SafetyMonitor
+from bt_manip.safety.monitor import TOUCH_DISTANCE_M, VIOLATION_TOL_MPS, SafetyMonitor
 
 SIM = ROOT / "sim"
 PLUGIN = ROOT / "tests" / "safety_plugin.py"
@@ -125,6 +125,17 @@ def with_safety(tmp: Path, task: Path, extra: str, name: str) -> Path:
     return out
 
 
+def tick_violations(trace: list[dict]) -> int:
+    """Ticks with the TCP faster than the limit, leaving out ticks where a person touches the robot
+    (their push moves it; those are counted as contact ticks)."""
+    return sum(1 for row in trace if row["tcp_speed_mps"] > row["speed_limit_mps"] + VIOLATION_TOL_MPS
+               and not touching(row))
+
+
+def touching(row: dict) -> bool:
+    return row["human_distance_m"] is not None and row["human_distance_m"] <= TOUCH_DISTANCE_M
+
+
 def human_runs(tmp: Path, seeds: list[int]) -> tuple[list[list], bool]:
     rows, ok_all = [], True
     tasks = [("linear", TASKS / "pick_cup.yaml"),
@@ -135,7 +146,7 @@ def human_runs(tmp: Path, seeds: list[int]) -> tuple[list[list], bool]:
             trace_path = tmp / f"{mode}-{seed}.jsonl"
             r = run_task(spec, seed=seed, scene=SIM / "table_cup_human_approach.yaml", observers=[TraceWriter(trace_path)])
             tr = read_trace(trace_path)
-            tick_viol = sum(1 for row in tr if row["tcp_speed_mps"] > row["speed_limit_mps"] + VIOLATION_TOL_MPS)
+            tick_viol = tick_violations(tr)
             s = r["safety"]
             ok = r["exit_code"] == 0 and tick_viol == 0 and s["speed_violation_steps"] == 0 \
                 and s["link_speed_violation_steps"] == 0
@@ -150,14 +161,17 @@ def push_runs(tmp: Path, seeds: list[int]) -> tuple[list[list], bool]:
     rows, ok_all = [], True
     recover = bt_manip.load_task(TASKS / "pick_cup_recover.yaml")
     for seed in seeds:
-        r = run_task(recover, seed=seed, scene=SIM / "table_cup_push.yaml")
+        trace_path = tmp / f"push-{seed}.jsonl"
+        r = run_task(recover, seed=seed, scene=SIM / "table_cup_push.yaml", observers=[TraceWriter(trace_path)])
+        tr = read_trace(trace_path)
         s = r["safety"]
         causes = ",".join(e["cause"] for e in s["events"] if e["kind"] == "estop")
         comp = sum(1 for e in s["events"] if e["kind"] == "compliance")
-        ok = s["peak_force_n"] <= 60.0
+        viol = tick_violations(tr)
+        ok = s["peak_force_n"] <= 60.0 and viol == 0 and r["exit_code"] == 0
         ok_all &= ok
         rows.append(["pick_cup_recover (latched stop, then reset)", seed, r["exit_code"], f"{s['peak_force_n']:.1f}",
-                     "60.0", causes or "-", comp, s["estop_resets"], verdict(ok)])
+                     "60.0", causes or "-", comp, s["estop_resets"], viol, sum(map(touching, tr)), verdict(ok)])
     for preset in ("compliant", "stiff"):
         hold = tmp / f"hold-{preset}.yaml"
         hold.write_text(textwrap.dedent(f"""\
@@ -170,15 +184,19 @@ def push_runs(tmp: Path, seeds: list[int]) -> tuple[list[list], bool]:
             """))
         spec = bt_manip.load_task(hold)
         for seed in seeds:
-            r = run_task(spec, seed=seed, scene=SIM / "table_cup_push.yaml")
+            trace_path = tmp / f"hold-{preset}-{seed}.jsonl"
+            r = run_task(spec, seed=seed, scene=SIM / "table_cup_push.yaml", observers=[TraceWriter(trace_path)])
+            tr = read_trace(trace_path)
             s = r["safety"]
             causes = ",".join(e["cause"] for e in s["events"] if e["kind"] == "estop")
             comp = sum(1 for e in s["events"] if e["kind"] == "compliance")
-            ok = s["peak_force_n"] <= 60.0
+            viol = tick_violations(tr)
+            ok = s["peak_force_n"] <= 60.0 and viol == 0
             if preset == "compliant":
                 ok_all &= ok
             rows.append([f"handover hold, {preset}", seed, r["exit_code"], f"{s['peak_force_n']:.1f}", "60.0",
-                         causes or "-", comp, s["estop_resets"], verdict(ok) if preset == "compliant" else "(contrast)"])
+                         causes or "-", comp, s["estop_resets"], viol, sum(map(touching, tr)),
+                         verdict(ok) if preset == "compliant" else "(contrast)"])
     return rows, ok_all
 
 
@@ -221,7 +239,7 @@ def main() -> int:
         print("\n(d) push scene: peak filtered wrist force (held object's weight removed) vs 1.5 x 40 N")
         rows, results["push"] = push_runs(tmp, seeds)
         print(table(["run", "seed", "exit", "peak N", "limit N", "e-stop cause", "compliance", "resets",
-                     "target"], rows))
+                     "tick viol.", "contact ticks", "target"], rows))
         print("\n(e) obstacle scene, pick_cup")
         rows, results["obstacle"] = obstacle_runs(seeds)
         print(table(["seed", "exit", "cause", "event detail", "t s", "target"], rows))

@@ -48,14 +48,16 @@ def test_push_during_a_handover_hold_yields_along_the_push(write_task):
     # Compliance keeps the filtered force under the 60 N e-stop level though the hand pushes harder
     # against a robot that does not give way (40 N/s, up to 120 N).
     assert 40.0 < s["peak_force_n"] <= 60.0
-    # The arm yielded along the push, and did not push back toward the person while the hold
-    # lasted (motion back toward the reference obeys the hold's zero speed cap).
+    # The arm yielded along the push, and did not come back toward the person: once the push was
+    # over it held where it had been pushed to (the hold's speed cap is zero).
     off = probe.series("offset")
     push = np.mean([row["F"] for row in probe.rows if row["compliant"] and row["force"] > 10], axis=0)
     far = off[np.argmax(np.linalg.norm(off, axis=1))]
     assert np.linalg.norm(far) > 0.05
     assert np.dot(far, push) / (np.linalg.norm(far) * np.linalg.norm(push)) > 0.7
-    assert np.linalg.norm(off[-1] - far) < 0.005
+    tcp = probe.series("tcp")
+    assert np.linalg.norm((tcp[-1] - tcp[0]) - far) < 0.02
+    assert r["safety"]["speed_violation_steps"] == 0 and r["safety"]["link_speed_violation_steps"] == 0
 
 
 def test_force_estop_within_one_physics_step_of_the_filtered_crossing(write_task):

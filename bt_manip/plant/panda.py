@@ -49,8 +49,12 @@ JOINT_MARGIN_RAD = 0.01
 STOP_DECEL_MPS2 = 2.0
 #: A cap below this (m/s) counts as "stopped": settling timers of moves do not run.
 STANDSTILL_MPS = 0.005
-#: Speed (m/s) at which the arm may yield to a push; motion back toward the push obeys the cap.
-YIELD_SPEED_MPS = 0.25
+#: Speed limit (m/s) of yielding to a push (ISO 10218's collaborative speed); motion back toward
+#: the push obeys the arm's speed cap instead.
+YIELD_SPEED_LIMIT_MPS = 0.25
+#: The yield is commanded at this speed (m/s), under the limit: the TCP overshoots a commanded
+#: offset speed by up to 15 % when the contact lets go (measured in the push scene).
+YIELD_SPEED_MPS = 0.2
 #: Largest offset (m) the impedance law may take from the commanded pose.
 MAX_YIELD_M = 0.30
 STIFFNESS_RANGE_NPM = (10.0, 2000.0)
@@ -297,6 +301,7 @@ class Panda:
         self.external_force = np.zeros(3)
         #: Joint targets sent to the motors (the reference plus the impedance offset).
         self.q_cmd = self.q_target.copy()
+        self._imp_goal: np.ndarray | None = None
         self.gripper_target_m = 2 * FINGER_MAX_M
         self.gripper_force_n = 20.0
         self.cmd_pos, self.cmd_orn = self.tcp_pose()
@@ -412,6 +417,22 @@ class Panda:
         self.cmd_pos, self.cmd_orn = pos - self.impedance.x, orn
         self._apply_arm(np.zeros(7))
 
+    def settle_offset(self) -> None:
+        """At the end of a yield, take the arm's measured position as the new command, so that the
+        servo's own deflection under the push does not spring back toward the person. A held arm
+        (emergency stop) or an idle one holds exactly where it is; a paused move keeps the offset,
+        which returns to the path no faster than the speed cap allows."""
+        if self.halted or not self.moving:
+            self.q_target = self.q()
+            self.q_cmd = self.q_target.copy()
+            self.cmd_pos, self.cmd_orn = self.tcp_pose()
+            self.impedance.absorb()
+            self._imp_goal = None
+            return
+        ref_pos, _ = self._reference_pose()
+        self.impedance.x = self.tcp_pose()[0] - ref_pos
+        self.impedance.v = np.zeros(3)
+
     def release_halt(self) -> None:
         """Leave the emergency hold (after a reset): the arm keeps holding where it is."""
         if self.halted and self.impedance.engaged:
@@ -448,10 +469,17 @@ class Panda:
         imp.step(self.external_force, dt, self.speed_cap_mps)
         if imp.engaged:
             ref_pos, ref_orn = self._reference_pose()
+            goal = np.concatenate([ref_pos + imp.x, ref_orn])
             q_prev = self.q_cmd
-            self.q_cmd = self._ik(ref_pos + imp.x, ref_orn)
+            # As for a paused move: re-solving IK for a goal that has not moved lets the elbow
+            # creep in the null space (measured 6 cm/s while a yielded arm was held), so only a
+            # moved goal is solved again.
+            if self._imp_goal is None or float(np.abs(goal - self._imp_goal).max()) > 1e-7:
+                self.q_cmd = self._ik(goal[:3], goal[3:])
+                self._imp_goal = goal
             dq_ff = (self.q_cmd - q_prev) / dt
         else:
+            self._imp_goal = None
             if was_engaged:
                 self._after_yield()
             self.q_cmd = self.q_target

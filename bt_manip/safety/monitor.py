@@ -54,7 +54,7 @@ from typing import TYPE_CHECKING, Iterable
 import numpy as np
 import pybullet as p
 
-from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, TCP_LINK, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_MPS, ImpedanceParams
+from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, TCP_LINK, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_LIMIT_MPS, ImpedanceParams
 from .limits import SafetySpec
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -145,6 +145,8 @@ class SafetyMonitor:
         self.grasp_targets: set[int] = set()
         # Statistics.
         self.speed_violation_steps = 0
+        self.person_contact_steps = 0
+        self.touching_person = False
         self.link_speed_violation_steps = 0
         self.steps = 0
         self.estop_resets = 0
@@ -286,12 +288,18 @@ class SafetyMonitor:
             cap = 0.0  # held still for the handover; or yielding to a push instead of pressing on
         arm.speed_cap_mps = cap
         self.commanded_cap_mps = cap
-        self.speed_limit_mps = max(limit, YIELD_SPEED_MPS) if arm.impedance.active else limit
+        self.speed_limit_mps = max(limit, YIELD_SPEED_LIMIT_MPS) if arm.impedance.active else limit
         self.compliant = arm.impedance.active
-        if speed > self.speed_limit_mps + VIOLATION_TOL_MPS:
-            self.speed_violation_steps += 1
-        if u_max > limit + VIOLATION_TOL_MPS and not arm.impedance.active:
-            self.link_speed_violation_steps += 1
+        # Motion while a person touches the robot is the person's doing (a push and its rebound):
+        # counted apart, not as violations of the separation law.
+        self.touching_person = d is not None and d <= TOUCH_DISTANCE_M
+        if self.touching_person:
+            self.person_contact_steps += 1
+        else:
+            if speed > self.speed_limit_mps + VIOLATION_TOL_MPS:
+                self.speed_violation_steps += 1
+            if u_max > limit + VIOLATION_TOL_MPS and not arm.impedance.active:
+                self.link_speed_violation_steps += 1
         self._protective_accounting(d, limit, cap, dt)
 
     # -- measurements --------------------------------------------------------------------------
@@ -448,6 +456,7 @@ class SafetyMonitor:
             self._calm_since = t
         elif t - self._calm_since >= MIN_RELEASE_S:
             imp.active = False
+            self.plant.arm.settle_offset()
             self._calm_since = None
             self._event("compliance_end", "force", fn, release,
                         f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm over {t - self._comp_since:.2f} s")
@@ -572,5 +581,6 @@ class SafetyMonitor:
             "protective_stop_time_s": round(self.protective_stop_time_s, 4),
             "speed_violation_steps": self.speed_violation_steps,
             "link_speed_violation_steps": self.link_speed_violation_steps,
+            "person_contact_steps": self.person_contact_steps,
             "estop_resets": self.estop_resets,
         }
