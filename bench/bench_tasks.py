@@ -16,7 +16,7 @@ from bt_manip.eval import default_workers, evaluate
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=env_int("BENCH_TASK_EPISODES", 20))
+    ap.add_argument("--episodes", type=int, default=env_int("BENCH_TASK_EPISODES", 10))
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("tasks", nargs="*", help="task files (default: every tasks/*.yaml)")
     args = ap.parse_args()

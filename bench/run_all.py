@@ -8,6 +8,7 @@ The whole output is also written to ``runs/bench/latest.txt``.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import time
@@ -24,7 +25,12 @@ def main() -> int:
     files = [f for f in sorted(here.glob("bench_*.py")) if args.select in f.name]
     out_path = ROOT / "runs" / "bench" / "latest.txt"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    log = [f"bench: {len(files)} benchmarks on {machine()}", f"command: make bench ({' '.join(sys.argv)})", ""]
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip() or "unknown"
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    log = [f"bench: {len(files)} benchmarks on {machine()}",
+           f"commit {commit}; load average before the run {load}",
+           f"command: make bench ({' '.join(sys.argv)})", ""]
     print("\n".join(log), flush=True)
     failed = []
     for f in files:
