@@ -316,3 +316,58 @@ def test_logged_meshes_sit_where_pybullet_has_the_bodies(tmp_path):
     table = _logged_points(rrd, "world/table/base", truth.tick)
     assert np.allclose(table.min(axis=0)[:2], lo[:2], atol=0.01) and np.allclose(table.max(axis=0), hi, atol=0.01)
     assert table.min(axis=0)[2] == pytest.approx(0.0, abs=0.01)
+
+
+def test_markers_for_grasps_and_place_targets(tmp_path):
+    """Grasp lists and place targets on the blackboard, the chosen grasp and spec targets of nodes."""
+    import py_trees
+    import rerun as rr
+
+    from bt_manip.log.markers import MarkerLogger
+    from bt_manip.skills.types import Grasp, PlaceTarget
+
+    class Node(py_trees.behaviour.Behaviour):
+        def __init__(self, name, **attrs):
+            super().__init__(name=name)
+            self.__dict__.update(attrs)
+
+        def update(self):
+            return py_trees.common.Status.RUNNING
+
+    class Spec:
+        position_m = (0.52, -0.2)
+
+    g1 = Grasp((0.5, 0.0, 0.7), (1.0, 0.0, 0.0, 0.0), 0.07, (0.0, 0.0, -1.0), 0.8, "top", "cup")
+    g2 = Grasp((0.5, 0.01, 0.7), (1.0, 0.0, 0.0, 0.0), 0.06, (0.0, 0.0, -1.0), 0.4, "top", "cup")
+    approach = Node("approach")
+    transport = Node("transport", spec=Spec(), bt_kind="transport")
+    path = tmp_path / "m.rrd"
+    rec = rr.RecordingStream("test", recording_id="markers")
+    rec.save(path)
+    storage = py_trees.blackboard.Blackboard.storage
+    storage["/bt_markers/grasps"] = [g1, g2]
+    markers = MarkerLogger(rec, "/bt_markers", [approach, transport], table_z=0.625)
+    try:
+        rec.set_time("tick", sequence=1)
+        markers.tick()
+        rec.set_time("tick", sequence=2)
+        approach.chosen = g2
+        storage["/bt_markers/spot"] = PlaceTarget((0.53, -0.33, 0.628), container="tray")
+        markers.tick()
+        rec.set_time("tick", sequence=3)
+        markers.tick()  # nothing changed: nothing logged again
+    finally:
+        for k in ("/bt_markers/grasps", "/bt_markers/spot"):
+            storage.pop(k, None)
+        rec.flush()
+        rec.disconnect()
+    rrd = read_recording(path)
+    (t, pts), = rrd.rows("world/grasps/grasps", "Points3D:positions")
+    assert t == 1 and np.allclose(pts, [g1.position_m, g2.position_m])
+    assert rrd.rows("world/grasps/grasps", "Points3D:labels")[0][1] == ["q=0.80 top", "q=0.40 top"]
+    (t, chosen), = rrd.rows("world/grasps/chosen", "Transform3D:translation")
+    assert t == 2 and np.allclose(chosen, [g2.position_m])
+    (t, spot), = rrd.rows("world/place_target/spot", "Points3D:positions")
+    assert t == 2 and np.allclose(spot, [(0.53, -0.33, 0.628)])
+    assert rrd.rows("world/place_target/spot", "Points3D:labels")[0][1] == ["place target in tray"]
+    assert np.allclose(rrd.static("world/targets/01_transport", "Points3D:positions"), [(0.52, -0.2, 0.625)])

@@ -9,9 +9,12 @@ nothing.
   along its approach direction.
 * The chosen grasp: a node's ``chosen`` attribute (the approach skill sets it), at
   ``world/grasps/chosen``: the TCP pose with the open jaws drawn at the grasp width.
-* The place target: a node's ``place_target`` attribute or a blackboard value whose key contains
-  ``place`` (a position, a ``(position, orientation)`` pair, or an object with ``position_m``), at
-  ``world/place_target``.
+* Place targets: blackboard values that are place targets (an object with ``position_m`` and
+  ``container``, like ``bt_manip.skills.types.PlaceTarget``, written by ``plan_place``), at
+  ``world/place_target/<key>``; a node's ``place_target`` attribute, at ``world/place_target/node``.
+* Targets given in the task: every node whose spec has a ``position_m`` (``transport``,
+  ``handover``, ...), drawn once at ``world/targets/<NN>_<name>`` (a 2D position stands on the
+  table top).
 """
 
 from __future__ import annotations
@@ -32,9 +35,13 @@ def is_grasp(v: Any) -> bool:
 def grasp_list(v: Any) -> list | None:
     if is_grasp(v):
         return [v]
-    if isinstance(v, (list, tuple)) and v and all(is_grasp(g) for g in v):
+    if isinstance(v, (list, tuple)) and v and is_grasp(v[0]) and all(is_grasp(g) for g in v):
         return list(v)
     return None
+
+
+def is_place_target(v: Any) -> bool:
+    return hasattr(v, "position_m") and hasattr(v, "container") and not is_grasp(v)
 
 
 def position_of(v: Any) -> np.ndarray | None:
@@ -65,13 +72,34 @@ def _quality_color(q: float) -> tuple[int, int, int, int]:
 class MarkerLogger:
     """Draws grasp candidates, the chosen grasp and the place target whenever they change."""
 
-    def __init__(self, rec: rr.RecordingStream, namespace: str, nodes: list[py_trees.behaviour.Behaviour]):
+    def __init__(self, rec: rr.RecordingStream, namespace: str, nodes: list[py_trees.behaviour.Behaviour],
+                 table_z: float | None = None):
         self.rec = rec
         self.prefix = namespace.rstrip("/") + "/"
         self.nodes = nodes
         self.last: dict[str, Any] = {}
         self._keys: list[str] = []
         self._n_storage = -1
+        self._spec_targets(table_z)
+
+    def _spec_targets(self, table_z: float | None) -> None:
+        for i, node in enumerate(self.nodes):
+            spec = getattr(node, "spec", None)
+            pos = getattr(spec, "position_m", None) if spec is not None else None
+            if pos is None:
+                continue
+            try:
+                a = [float(v) for v in pos]
+            except (TypeError, ValueError):
+                continue
+            if len(a) == 2 and table_z is not None:
+                a.append(float(table_z))
+            if len(a) != 3:
+                continue
+            kind = getattr(node, "bt_kind", type(node).__name__)
+            self.rec.log(f"world/targets/{i:02d}_{_part(node.name)}",
+                         rr.Points3D([a], radii=0.01, colors=[(40, 120, 255, 255)], labels=[f"{kind} target"],
+                                     show_labels=True), static=True)
 
     def _changed(self, key: str, value: Any) -> bool:
         old = self.last.get(key, _MISSING)
@@ -94,12 +122,17 @@ class MarkerLogger:
         for key in self._keys:
             value = storage.get(key)
             short = key[len(self.prefix):]
+            if self.last.get(f"bb:{short}", _MISSING) is value:  # unchanged since the last tick
+                continue
             grasps = grasp_list(value)
             if grasps is not None:
                 if self._changed(f"bb:{short}", value):
                     self._log_candidates(f"world/grasps/{_part(short)}", grasps)
-            elif "place" in short.lower():
-                place = value
+            elif is_place_target(value):
+                if self._changed(f"bb:{short}", value):
+                    self._log_place(f"world/place_target/{_part(short)}", value)
+            else:
+                self.last[f"bb:{short}"] = value  # not drawn; remembered so it is not looked at again
         chosen = None
         for node in self.nodes:
             c = getattr(node, "chosen", None)
@@ -111,10 +144,16 @@ class MarkerLogger:
         if chosen is not None and self._changed("chosen", chosen):
             self._log_chosen(chosen)
         if place is not None and self._changed("place", place):
-            pos = position_of(place)
-            if pos is not None:
-                self.rec.log("world/place_target", rr.Points3D([pos], radii=0.012, colors=[(40, 120, 255, 255)],
-                                                               labels=["place target"], show_labels=True))
+            self._log_place("world/place_target/node", place)
+
+    def _log_place(self, entity: str, target) -> None:
+        pos = position_of(target)
+        if pos is None:
+            return
+        where = getattr(target, "container", None)
+        label = f"place target{f' in {where}' if where else ''}"
+        self.rec.log(entity, rr.Points3D([pos], radii=0.012, colors=[(40, 120, 255, 255)], labels=[label],
+                                         show_labels=True))
 
     def _log_candidates(self, entity: str, grasps: list) -> None:
         pos = np.array([g.position_m for g in grasps], dtype=float)

@@ -20,7 +20,7 @@ What is in the file (timelines ``tick`` and ``sim_time``; the default blueprint 
 * ``world/*``: the robot from its URDF with meshes, the table, objects, people and any other body,
   moving per tick (:mod:`bt_manip.log.scene3d`); the TCP path ``world/tcp/path``, the TCP
   ``world/tcp/now`` and the goal of the current move ``world/tcp/goal``; grasp candidates, the chosen
-  grasp and the place target (:mod:`bt_manip.log.markers`).
+  grasp, place targets and the targets a task gives (:mod:`bt_manip.log.markers`).
 * ``signals/force/{wrist_n,grip_n,limit_n,estop_n}``: the external wrist force the safety monitor
   checks (filtered, held object's weight removed; its peak over the physics steps of the tick), the
   grip force, the compliance and e-stop force limits; ``signals/speed/{tcp_mps,limit_mps,cap_mps,
@@ -154,7 +154,8 @@ class RerunRecorder:
                                               scene=str(run.scene.path) if run.scene else ""))
         self.batch = ColumnBatch(rec)
         self.tree = TreeLogger(rec, run.tree.root)
-        self.markers = MarkerLogger(rec, run.ctx.namespace, [n for _, n, _, _ in self.tree.nodes])
+        self.markers = MarkerLogger(rec, run.ctx.namespace, [n for _, n, _, _ in self.tree.nodes],
+                                    table_z=getattr(plant, "table_top_z", None))
         self.n_failures = 0
         self.n_events = 0
         self.ticks_since_flush = 0
