@@ -20,7 +20,7 @@ What is in the file (timelines ``tick`` and ``sim_time``; the default blueprint 
 * ``world/*``: the robot from its URDF with meshes, the table, objects, people and any other body,
   moving per tick (:mod:`bt_manip.log.scene3d`); the TCP path ``world/tcp/path``, the TCP
   ``world/tcp/now`` and the goal of the current move ``world/tcp/goal``; grasp candidates, the chosen
-  grasp and the place target (:mod:`bt_manip.log.markers`).
+  grasp, place targets and the targets a task gives (:mod:`bt_manip.log.markers`).
 * ``signals/force/{wrist_n,grip_n,limit_n,estop_n}``: the external wrist force the safety monitor
   checks (filtered, held object's weight removed; its peak over the physics steps of the tick), the
   grip force, the compliance and e-stop force limits; ``signals/speed/{tcp_mps,limit_mps,cap_mps,
@@ -53,6 +53,7 @@ from .camera_log import CameraLogger
 from .columns import ColumnBatch
 from .markers import MarkerLogger
 from .scene3d import SceneLogger
+from .signals import deferred_signals
 from .tree_log import TreeLogger
 
 RECORD_MODES = ("failures", "all", "none")
@@ -126,6 +127,19 @@ class RerunRecorder:
 
     # -- observer protocol -------------------------------------------------------------------
     def on_start(self, run) -> None:
+        with deferred_signals():
+            self._start(run)
+
+    def on_tick(self, run) -> None:
+        with deferred_signals():
+            self._tick(run)
+
+    def on_end(self, run, report: dict) -> None:
+        with deferred_signals():  # a second Ctrl-C waits until the file is closed
+            self._end(run, report)
+
+    # -- parts -------------------------------------------------------------------------------
+    def _start(self, run) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         plant = run.plant
         self.rec = rec = rr.RecordingStream(
@@ -140,10 +154,12 @@ class RerunRecorder:
                                               scene=str(run.scene.path) if run.scene else ""))
         self.batch = ColumnBatch(rec)
         self.tree = TreeLogger(rec, run.tree.root)
-        self.markers = MarkerLogger(rec, run.ctx.namespace, [n for _, n, _, _ in self.tree.nodes])
+        self.markers = MarkerLogger(rec, run.ctx.namespace, [n for _, n, _, _ in self.tree.nodes],
+                                    table_z=getattr(plant, "table_top_z", None))
         self.n_failures = 0
         self.n_events = 0
         self.ticks_since_flush = 0
+        self.last_tick = 0
         self.last_tcp = None
         self.last_goal = None
         self.last_mode = None
@@ -157,8 +173,9 @@ class RerunRecorder:
         self._set_time(0, float(run.sim_time))
         rec.log("log/events", rr.TextLog(f"start: task {run.task.task}, seed {run.seed}", level="INFO"))
 
-    def on_tick(self, run) -> None:
+    def _tick(self, run) -> None:
         tick, t = run.tick, float(run.sim_time)
+        self.last_tick = tick
         self._set_time(tick, t)
         self.tree.tick(tick, t)
         self.markers.tick()
@@ -174,7 +191,7 @@ class RerunRecorder:
             self.batch.flush()
             self.ticks_since_flush = 0
 
-    def on_end(self, run, report: dict) -> None:
+    def _end(self, run, report: dict) -> None:
         rec = self.rec
         if rec is None:
             return
@@ -199,13 +216,14 @@ class RerunRecorder:
                     pass
                 report["log"] = None
 
-    # -- parts -------------------------------------------------------------------------------
     def _set_time(self, tick: int, t: float) -> None:
         self.rec.set_time("tick", sequence=tick)
         self.rec.set_time("sim_time", duration=t)
 
     def _finish(self, run, report: dict) -> None:
         rec = self.rec
+        if run.tick > self.last_tick:  # interrupted between the tick and this recorder's turn
+            self._tick(run)
         # A run that ended inside a tick (an exception, Ctrl-C) ended during tick ``run.tick + 1``.
         mid_tick = run.status in ("ERROR", "INTERRUPTED")
         tick = run.tick + 1 if mid_tick else run.tick
