@@ -206,7 +206,7 @@ def obstacle_runs(seeds: list[int]) -> tuple[list[list], bool]:
     for seed in seeds:
         r = run_task(spec, seed=seed, scene=SIM / "table_cup_obstacle.yaml")
         ev = next((e for e in r["safety"]["events"] if e["kind"] == "estop"), None)
-        ok = r["exit_code"] == 3 and ev is not None and ev["cause"] == "collision" and "obstacle" in ev["detail"]
+        ok = r["exit_code"] == 3 and ev is not None and ev["cause"] == "collision" and "touched bar" in ev["detail"]
         ok_all &= ok
         rows.append([seed, r["exit_code"], ev["cause"] if ev else "-", (ev["detail"] if ev else "-")[:70],
                      f"{ev['sim_time_s']:.3f}" if ev else "-", verdict(ok)])

@@ -1,5 +1,6 @@
-# The table_cup scene with an obstacle the task knows nothing about: a bar across the table, 0.3 m
-# above it, in the way of the gripper on its way down to the cup. Use it with any task:
+# The table_cup scene with an obstacle the robot knows nothing about (no scene object, no camera
+# label): a bar across the table, 0.3 m above it, in the way of the gripper on its way down to the
+# cup. Use it with any task:
 #   bt-run tasks/pick_cup.yaml --scene sim/table_cup_obstacle.yaml
 # The first robot link to touch the bar must latch an emergency stop naming the link and the bar
 # (exit code 3).
@@ -12,14 +13,6 @@ table:
   position_m: [0.5, 0.0, 0.0]
   top_height_m: 0.625
 objects:
-  - name: obstacle
-    category: object
-    shape: urdf
-    urdf: overhead_bar.urdf
-    fixed: true
-    footprint_m: 0.01
-    z_offset_m: 0.295
-    position_m: [0.51, 0.0]
   - name: cup
     category: cup
     shape: cylinder
@@ -30,3 +23,7 @@ objects:
     color_rgba: [0.2, 0.45, 0.85, 1.0]
     region: {x_m: [0.45, 0.62], y_m: [-0.15, 0.15]}
     yaw_rad: [-3.14159, 3.14159]
+obstacles:
+  - name: bar
+    center_m: [0.51, 0.0, 0.92]
+    size_m: [0.12, 0.80, 0.03]

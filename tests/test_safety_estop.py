@@ -29,7 +29,7 @@ def test_obstacle_collision_estop_from_the_command_line(tmp_path):
     assert s["estop"] is True and rep["exit_code"] == 3
     (ev,) = [e for e in s["events"] if e["kind"] == "estop"]
     assert ev["cause"] == "collision" and ev["value"] > 0 and ev["node"] == "tree.sequence[2].approach"
-    assert "panda_" in ev["detail"] and "touched obstacle" in ev["detail"] and " N" in ev["detail"]
+    assert "panda_" in ev["detail"] and "touched bar" in ev["detail"] and " N" in ev["detail"]
     assert rep["failure"]["reason"] == "ESTOP" and "collision" in rep["failure"]["message"]
     for key in ("estop", "events", "max_tcp_speed_mps", "peak_force_n", "min_human_distance_m"):
         assert key in s
@@ -64,7 +64,7 @@ def test_estop_fails_every_running_motion_and_the_arm_holds(write_task):
     # reset_estop waited 1 s and gave up: the finger still touches the bar. (The report's failure
     # is the latched stop itself.)
     f = r["failures"][-1]
-    assert f["reason"] == "ESTOP_NOT_CLEARED" and "still touching obstacle" in f["message"]
+    assert f["reason"] == "ESTOP_NOT_CLEARED" and "still touching bar" in f["message"]
     assert r["failure"]["reason"] == "ESTOP"
     # Stop category 2: from the stop on the arm holds where it was.
     ev = next(e for e in r["safety"]["events"] if e["kind"] == "estop")

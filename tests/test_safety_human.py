@@ -145,7 +145,7 @@ def test_every_link_moving_toward_a_person_obeys_the_limit(write_task):
     than the law allows at that distance."""
     scene = write_task(SCENE_HEAD.format(name="beside") + textwrap.dedent("""\
           - name: bystander
-            start_m: [0.25, -0.95]
+            start_m: [0.25, -1.0]
         """), name="beside.yaml")
     task = write_task(textwrap.dedent(f"""\
         task: swing

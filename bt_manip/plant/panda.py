@@ -58,6 +58,10 @@ YIELD_SPEED_MPS = 0.2
 #: Largest offset (m) the impedance law may take from the commanded pose.
 MAX_YIELD_M = 0.30
 STIFFNESS_RANGE_NPM = (10.0, 2000.0)
+#: No link may move faster than this multiple of the move's path speed (nominal moves of the
+#: tasks measured at <= 1.5x), nor than the speed cap; at least SWEEP_FLOOR_MPS is always allowed.
+SWEEP_FACTOR = 1.5
+SWEEP_FLOOR_MPS = 0.05
 
 
 @dataclass(frozen=True)
@@ -302,6 +306,7 @@ class Panda:
         #: Joint targets sent to the motors (the reference plus the impedance offset).
         self.q_cmd = self.q_target.copy()
         self._imp_goal: np.ndarray | None = None
+        self._sweep_cache: tuple[bytes, np.ndarray] | None = None
         self.gripper_target_m = 2 * FINGER_MAX_M
         self.gripper_force_n = 20.0
         self.cmd_pos, self.cmd_orn = self.tcp_pose()
@@ -475,7 +480,7 @@ class Panda:
             # creep in the null space (measured 6 cm/s while a yielded arm was held), so only a
             # moved goal is solved again.
             if self._imp_goal is None or float(np.abs(goal - self._imp_goal).max()) > 1e-7:
-                self.q_cmd = self._ik(goal[:3], goal[3:])
+                self.q_cmd = self._limit_sweep(q_prev, self._ik(goal[:3], goal[3:]), YIELD_SPEED_LIMIT_MPS, dt)
                 self._imp_goal = goal
             dq_ff = (self.q_cmd - q_prev) / dt
         else:
@@ -493,7 +498,8 @@ class Panda:
         if m.s != s_prev or (m.at_end and not self.paused) or not m.ik_done:
             # Re-solving IK for a pose that has not moved lets the elbow creep in the null space
             # (measured 3.5 mm/s during a long pause), so a paused move keeps its joint targets.
-            self.q_target = self._ik(pos, orn)
+            allowed = min(self.speed_cap_mps, max(SWEEP_FACTOR * m.v, SWEEP_FLOOR_MPS))
+            self.q_target = self._limit_sweep(q_prev, self._ik(pos, orn), allowed, dt)
             m.ik_done = True
         dq_ff = (self.q_target - q_prev) / dt
         if m.at_end and not self.paused:
@@ -558,6 +564,26 @@ class Panda:
             self.move_joints(jm["q1"])
         elif self.motion is None or self.motion.state != "running" or self.halted:
             self.q_target = self.q_cmd.copy()
+
+    def _limit_sweep(self, q_prev: np.ndarray, q_new: np.ndarray, v_max: float, dt: float) -> np.ndarray:
+        """Shorten a joint step whose fastest link (elbow to TCP) would move faster than ``v_max``.
+
+        Per-step IK from the current state can jump near joint limits and singularities: a side
+        grasp's pre-grasp swung the arm at 1.9 m/s on a 0.25 m/s path before this guard. The step
+        is scaled back in joint space; the TCP then lags the path and catches up at the limit.
+        """
+        key = q_prev.tobytes()
+        if self._sweep_cache is not None and self._sweep_cache[0] == key:
+            p0 = self._sweep_cache[1]
+        else:
+            p0 = self.kin.points(q_prev)
+        p1 = self.kin.points(q_new)
+        v = float(np.max(np.linalg.norm(p1 - p0, axis=1))) / dt
+        if v > v_max > 0.0:
+            q_new = q_prev + (q_new - q_prev) * (v_max / v)
+            p1 = self.kin.points(q_new)
+        self._sweep_cache = (q_new.tobytes(), p1)
+        return q_new
 
     def _ik(self, pos, orn) -> np.ndarray:
         sol = p.calculateInverseKinematics(

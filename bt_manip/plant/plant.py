@@ -147,6 +147,10 @@ class Plant:
 
         #: People moving in the scene (their bodies are in human_body_ids).
         self.humans = add_humans(self)
+        from .obstacles import add_obstacles
+
+        #: Unmodelled obstacles, body id -> name (no object, no camera label).
+        self.obstacles = add_obstacles(self)
         labels = {o.body: (o.name, o.category) for o in self.objects.values()}
         labels[self.table] = ("table", "table")
         labels[self.robot] = ("robot", "robot")
@@ -265,6 +269,8 @@ class Plant:
             return "table"
         if body == self.plane:
             return "floor"
+        if body in getattr(self, "obstacles", {}):
+            return self.obstacles[body]
         return f"body{body}"
 
     # -- contact sensing (what a real gripper feels through its fingers) ----------------------

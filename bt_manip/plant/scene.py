@@ -23,6 +23,7 @@ from ..spec.base import Spec
 from ..spec.validate import validate
 from ..yamlpos import Doc, load
 from .human import HumanSpec
+from .obstacles import ObstacleSpec
 
 Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -276,6 +277,8 @@ class SceneSpec(Spec):
     handover_partner: HandoverPartnerSpec | None = None
     min_separation_m: float = Field(0.03, ge=0, le=0.5, description="Free gap between placed objects (m).")
     humans: tuple[HumanSpec, ...] = Field((), description="People in the scene (see bt_manip.plant.human).")
+    obstacles: tuple[ObstacleSpec, ...] = Field((), description="Unmodelled fixed boxes: no object, no "
+                                                "camera label (see bt_manip.plant.obstacles).")
 
     @model_validator(mode="after")
     def _unique_names(self) -> "SceneSpec":

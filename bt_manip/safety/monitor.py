@@ -62,6 +62,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: Measured reaction time of the plant: a new speed cap shows in the TCP speed 2 steps later.
 REACTION_TIME_S = 2.0 / 240.0
+#: After a stop is commanded the servo needs about this long (s) to come from a few mm/s to rest;
+#: the look-ahead counts it, so that the arm is at rest when a person reaches the stop distance.
+SETTLE_TIME_S = 0.03
 #: The arm is commanded this fraction of the speed limit (tracking overshoot measured <= 1 %).
 TRACKING_MARGIN = 0.95
 #: During a handover hold the arm counts as still below this TCP speed (m/s).
@@ -174,6 +177,7 @@ class SafetyMonitor:
             preset = ImpedanceParams(preset.mass_kg, self.limits.impedance_stiffness_npm, preset.damping_ratio)
         arm.impedance.set_params(preset)
         self.link_names = arm.link_names()
+        self._object_bodies = {o.body for o in plant.objects.values()}
         humans = getattr(plant, "humans", []) or []
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
@@ -249,6 +253,8 @@ class SafetyMonitor:
         self.tcp_speed_mps = speed
         self.max_tcp_speed_mps = max(self.max_tcp_speed_mps, speed)
         held = plant.grasped_body()
+        if held is not None and held not in self._object_bodies:
+            held = None  # only a scene object can be held: a bar between both fingertips is a collision
         self.held_body = held
         force = self._external_force(plant, held)
         fn = float(np.linalg.norm(force))
@@ -275,7 +281,7 @@ class SafetyMonitor:
         cap = self.limits.max_tcp_speed_mps
         if d is not None:
             v_now = max(speed, u_max)
-            t_stop = REACTION_TIME_S + v_now / STOP_DECEL_MPS2
+            t_stop = REACTION_TIME_S + v_now / STOP_DECEL_MPS2 + SETTLE_TIME_S
             closing = (self.limits.human_speed_mps * t_stop + v_now * REACTION_TIME_S
                        + v_now * v_now / (2 * STOP_DECEL_MPS2))
             cap = self.speed_limit(d - closing)
