@@ -64,6 +64,13 @@ class Breakdown:
         plant.wrist.update = self._wrap("wrist F/T sensor (read, filter)", plant.wrist.update)
         plant.step_hooks[:] = [self._wrap(f"step hook {type(h).__name__}", h) for h in plant.step_hooks]
         run.tree.tick = self._wrap("tree tick (skills, conditions)", run.tree.tick)
+        self.leaves = {}
+        for node in run.tree.root.iterate():
+            if not node.children:  # leaves: their update() is inside the tree tick
+                name = f"  of which {getattr(node, 'bt_kind', type(node).__name__)}"
+                self.leaves[name] = None
+                node.update = self._wrap(name, node.update)
+                node.initialise = self._wrap(name, node.initialise)
         self._orig_step = p.stepSimulation
         p.stepSimulation = self._wrap("pybullet stepSimulation", p.stepSimulation)
         self.t0 = time.perf_counter()
@@ -80,9 +87,14 @@ class Breakdown:
 def breakdown(spec, seed: int) -> str:
     b = Breakdown()
     bt_manip.run_task(spec, seed=seed, observers=[b])
-    rows = [[name, f"{1e6 * v / b.steps:.1f}", f"{100 * v / b.total:.0f}%"]
-            for name, v in sorted(b.t.items(), key=lambda kv: -kv[1])]
-    rest = b.total - sum(b.t.values())
+    top = {k: v for k, v in b.t.items() if k not in b.leaves}
+    rows = []
+    for name, v in sorted(top.items(), key=lambda kv: -kv[1]):
+        rows.append([name, f"{1e6 * v / b.steps:.1f}", f"{100 * v / b.total:.0f}%"])
+        if name.startswith("tree tick"):
+            for leaf, lv in sorted(((k, b.t[k]) for k in b.leaves), key=lambda kv: -kv[1]):
+                rows.append([leaf, f"{1e6 * lv / b.steps:.1f}", f"{100 * lv / b.total:.0f}%"])
+    rest = b.total - sum(top.values())
     rows.append(["other (plant.step loop, runner)", f"{1e6 * rest / b.steps:.1f}", f"{100 * rest / b.total:.0f}%"])
     rows.append(["total (instrumented)", f"{1e6 * b.total / b.steps:.1f}", "100%"])
     return table(["where the tick loop's time goes (seed %d)" % seed, "us/step", "share"], rows)
