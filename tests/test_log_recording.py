@@ -112,15 +112,22 @@ def test_scene_moves_with_the_robot(pick_run):
 
 def test_camera_frame_of_detect_object(pick_run):
     report, truth, rrd, _ = pick_run
-    (tick, fmt), = rrd.rows("world/camera/rgb", "Image:format")  # detect_object rendered once, on tick 1
-    assert tick == 1 and (fmt[0]["width"], fmt[0]["height"]) == (320, 240)
+    (tick, blob), = rrd.rows("world/camera/rgb", "EncodedImage:blob")  # detect_object rendered once, on tick 1
+    import io
+
+    from PIL import Image
+
+    img = Image.open(io.BytesIO(bytes(blob[0])))
+    assert tick == 1 and img.format == "JPEG" and img.size == (320, 240)
     (_, buf), = rrd.rows("world/camera/segmentation", "SegmentationImage:buffer")
     seg = np.frombuffer(bytes(buf[0]), dtype=np.uint16)
     ctx = rrd.static("world/camera/segmentation", "AnnotationContext:context")
     names = {c["class_id"]: c["class_description"]["info"]["label"] for c in ctx[0]}
     cup = next(k for k, v in names.items() if v.startswith("cup"))
     assert 100 < np.count_nonzero(seg == cup) < seg.size // 4  # the cup is in view, and small
-    assert rrd.rows("world/camera/depth", "DepthImage:buffer")[0][0] == 1
+    (t, depth), = rrd.rows("world/camera/depth", "DepthImage:buffer")
+    depth_m = np.frombuffer(bytes(depth[0]), dtype=np.uint16) / 1000.0
+    assert t == 1 and 0.3 < np.median(depth_m[depth_m > 0]) < 3.0  # metres to the table and objects
     assert rrd.latest("world/camera", "Pinhole:resolution", 1) == [[320.0, 240.0]]
 
 

@@ -18,7 +18,23 @@ def _history(*timelines: str) -> rrb.VisibleTimeRanges:
     ])
 
 
-def default_blueprint(has_camera: bool = True) -> rrb.Blueprint:
+def tree_view(bounds: tuple[float, float, float, float] | None = None) -> rrb.GraphView:
+    """The tree at the positions the recorder gives its nodes: every layout force off, so that
+    nothing moves; ``bounds`` (x0, x1, y0, y1) frames the whole tree."""
+    off = {"enabled": False}
+    return rrb.GraphView(
+        name="tree", origin="tree",
+        visual_bounds=None if bounds is None else rrb.VisualBounds2D(x_range=bounds[:2], y_range=bounds[2:]),
+        force_link=rrb.archetypes.ForceLink(**off),
+        force_many_body=rrb.archetypes.ForceManyBody(**off),
+        force_position=rrb.archetypes.ForcePosition(**off),
+        force_collision_radius=rrb.archetypes.ForceCollisionRadius(**off),
+        force_center=rrb.archetypes.ForceCenter(**off),
+    )
+
+
+def default_blueprint(has_camera: bool = True,
+                      tree_bounds: tuple[float, float, float, float] | None = None) -> rrb.Blueprint:
     scene = rrb.Spatial3DView(
         name="scene", origin="world",
         overrides={"world/tcp/path": _history("tick", "sim_time")},
@@ -33,7 +49,7 @@ def default_blueprint(has_camera: bool = True) -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.GraphView(name="tree", origin="tree"),
+                tree_view(tree_bounds),
                 rrb.StateTimelineView(name="node status and safety mode", origin="/",
                                       contents=["+ status/**", "+ safety/**"]),
                 row_shares=[3, 2],

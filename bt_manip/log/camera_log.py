@@ -6,7 +6,8 @@ Each frame is logged at the tick during which it was taken and at its own sim ti
 
 * ``world/camera``: the camera pose (``Transform3D``) and its pinhole (``K``, resolution, OpenCV
   axes), so the 3D view shows the frustum and the back-projected depth;
-* ``world/camera/rgb``, ``world/camera/depth`` (metres; 0 where nothing was hit),
+* ``world/camera/rgb`` (JPEG), ``world/camera/depth`` (millimetres as uint16; 0 where nothing
+  was hit),
   ``world/camera/segmentation`` (class 0 background, class ``i + 1`` instance ``i``, labelled with
   the object's name and category through an annotation context).
 """
@@ -15,6 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 import rerun as rr
+
+#: The colour image is stored as JPEG (about 20 kB instead of 230 kB at 320 x 240).
+JPEG_QUALITY = 90
 
 
 class CameraLogger:
@@ -49,9 +53,11 @@ class CameraLogger:
         rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]),
                 rr.Pinhole(image_from_camera=np.asarray(frame.K, dtype=float), resolution=[w, h],
                            camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.15))
-        rec.log("world/camera/rgb", rr.Image(np.ascontiguousarray(frame.rgb[:, :, :3], dtype=np.uint8)))
-        depth = np.nan_to_num(np.asarray(frame.depth_m, dtype=np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-        rec.log("world/camera/depth", rr.DepthImage(depth, meter=1.0))
+        rgb = rr.Image(np.ascontiguousarray(frame.rgb[:, :, :3], dtype=np.uint8))
+        rec.log("world/camera/rgb", rgb.compress(jpeg_quality=JPEG_QUALITY))
+        depth = np.nan_to_num(np.asarray(frame.depth_m, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+        depth_mm = np.clip(np.round(depth * 1000.0), 0, 65535).astype(np.uint16)
+        rec.log("world/camera/depth", rr.DepthImage(depth_mm, meter=1000.0))
         seg = np.asarray(frame.segmentation)
         labels = dict(getattr(frame, "labels", {}) or {})
         for inst in np.unique(seg).tolist():  # instances are body ids: name the unlabelled ones

@@ -54,7 +54,7 @@ from .columns import ColumnBatch
 from .markers import MarkerLogger
 from .scene3d import SceneLogger
 from .signals import deferred_signals
-from .tree_log import TreeLogger
+from .tree_log import TreeLogger, layout_bounds, tree_layout, walk
 
 RECORD_MODES = ("failures", "all", "none")
 _EVENT_LEVEL = {"estop": "ERROR", "protective_stop": "WARN"}
@@ -144,9 +144,11 @@ class RerunRecorder:
         plant = run.plant
         self.rec = rec = rr.RecordingStream(
             "bt_manip", recording_id=f"{run.task.task}-seed{run.seed}-{uuid.uuid4().hex[:8]}")
+        rec.set_log_time_enabled(False)  # only the run's own timelines: tick and sim_time
         self.camera = CameraLogger(rec, plant) if plant is not None else None
         has_camera = self.camera is not None and self.camera.available
-        rec.save(self.path, default_blueprint=default_blueprint(has_camera=has_camera))
+        bounds = layout_bounds(tree_layout(walk(run.tree.root)))
+        rec.save(self.path, default_blueprint=default_blueprint(has_camera=has_camera, tree_bounds=bounds))
         if has_camera:
             self.camera.attach()
         rec.send_recording_name(f"{run.task.task} seed {run.seed}")

@@ -81,6 +81,12 @@ def tree_layout(nodes) -> list[tuple[float, float]]:
     return [(xs[nid] * 170.0, depth * 100.0) for nid, _, _, depth in nodes]
 
 
+def layout_bounds(positions, margin: float = 110.0) -> tuple[float, float, float, float]:
+    xs = [x for x, _ in positions]
+    ys = [y for _, y in positions]
+    return (min(xs) - margin, max(xs) + margin, min(ys) - margin / 2, max(ys) + margin / 2)
+
+
 def state_entity(i: int, node, n: int = 100) -> str:
     """``status/<i>_<name>``, ``i`` zero-padded so that the lanes sort in tree order."""
     return f"status/{i:0{max(2, len(str(n - 1)))}d}_{safe_part(node.name)}"
