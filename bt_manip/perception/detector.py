@@ -40,6 +40,11 @@ def estimate_instance(frame: Frame, instance: int) -> ObjectEstimate | None:
     # Expected horizontal error: statistical spread, the fit's residual, and a quarter pixel of
     # quantisation bias (edges are where the pixels stop).
     unc = math.sqrt(fit.position_std_m ** 2 + (0.5 * fit.rms_m) ** 2 + (0.25 * px) ** 2) if math.isfinite(fit.rms_m) else px
+    # Cut off by the image border: part of the object is out of view, the fit cannot be trusted.
+    truncated = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    if truncated:
+        unc = max(unc, 2.0 * max(fit.size_m.values()))
+        fit.features["truncated"] = True
     return ObjectEstimate(
         name=name, shape=model, position_m=tuple(float(v) for v in fit.center_m), yaw_rad=float(fit.yaw_rad),
         size_m=fit.size_m, uncertainty_m=float(unc), source="camera", support_z_m=float(support),

@@ -26,22 +26,25 @@ class Approach(MotionSkill):
     """Pre-grasp at ``standoff_m`` along the approach direction, then a straight line to the grasp.
 
     SUCCESS when the TCP is at the grasp pose (within 2 mm); FAILURE with ``IK_UNREACHABLE`` when no
-    candidate's pre-grasp and grasp poses are reachable (tried best first; grasps the planner
-    already found unreachable are skipped), ``TRACKING`` when the arm cannot follow; RUNNING while
+    candidate's pre-grasp and grasp poses are reachable with the arm clear of the table (tried
+    best first; grasps the planner already found unreachable are skipped), ``TRACKING`` when the arm cannot follow; RUNNING while
     moving. The gripper opens to the grasp width plus margin on the way.
     """
 
     def plan(self) -> None:
         value = self.read("grasp")
         cands: list[Grasp] = list(value) if isinstance(value, (list, tuple)) else [value]
+        from ..grasping.reach import make_reach
+
         tried = []
         for i, g in enumerate(cands):
             if g.reachable is False:
-                tried.append(f"#{i} {g.kind} (IK failed in planning)")
+                tried.append(f"#{i} {g.kind} (unreachable in planning)")
                 continue
+            reach = make_reach(self.plant.arm, float(g.meta.get("support_z_m", self.plant.table_top_z)))
             pre = g.pregrasp(self.spec.standoff_m)
-            ok_pre, err_pre = self.plant.arm.reachable(pre, g.orn())
-            ok_g, err_g = self.plant.arm.reachable(g.pos(), g.orn()) if ok_pre else (False, err_pre)
+            ok_pre, _ = reach(pre, g.orn())
+            ok_g = reach(g.pos(), g.orn())[0] if ok_pre else False
             if ok_pre and ok_g:
                 self.chosen = g
                 if self.spec.chosen is not None:
@@ -54,6 +57,6 @@ class Approach(MotionSkill):
                 ]
                 self.label = f"grasp #{i} {g.kind} {g.meta.get('label', '')}".strip()
                 return
-            tried.append(f"#{i} {g.kind} q={g.quality:.2f} IK error {max(err_pre, err_g) * 1000:.0f} mm")
+            tried.append(f"#{i} {g.kind} q={g.quality:.2f} {'pre-grasp' if not ok_pre else 'grasp'}: {reach.why}")
         shown = "; ".join(tried[:4]) + ("; ..." if len(tried) > 4 else "")
         self.refuse("IK_UNREACHABLE", f"none of {len(cands)} grasps is reachable ({shown})")

@@ -49,7 +49,10 @@ class PlanGrasp(Skill):
                             clearance_m=s.clearance_m, standoff_m=s.standoff_m,
                             current_orn=tuple(self.plant.arm.tcp_pose()[1]))
         base = np.array(self.plant.spec.robot.base_position_m[:2])
-        grasps, stats = plan(est, params, base, self.obstacle_points(est.name), self.plant.arm.reachable)
+        from ..grasping.reach import make_reach
+
+        reach = make_reach(self.plant.arm, est.support_z_m)
+        grasps, stats = plan(est, params, base, self.obstacle_points(est.name), reach)
         if not grasps:
             why = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in stats.items() if v and k != "candidates")
             return self.fail("NO_GRASP", f"{est.name} ({est.shape}): none of {stats['candidates']} candidates "

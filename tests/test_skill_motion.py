@@ -1,0 +1,135 @@
+"""Motion skills on the real plant: approach, close_gripper, lift, transport, place, open_gripper,
+retreat, move_home; each one's success and its failure reasons, measured."""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+import py_trees
+import pytest
+
+import bt_manip
+from bt_manip.plant.geometry import top_down_quat
+from bt_manip.runner import run_task
+from bt_manip.skills.types import Grasp
+
+from .conftest import TASKS
+
+PICK = """\
+- detect_object: {target: cup, output: "{cup}"}
+- plan_grasp:    {object: "{cup}", output: "{grasps}"}
+- approach:      {grasp: "{grasps}", chosen: "{grasp}"}
+- close_gripper: {max_force_n: 20}
+- lift:          {height_m: 0.08}
+"""
+
+
+def cup_scene(write_task, mass=0.2, friction=1.0, pos=(0.5, 0.05)):
+    return write_task(f"""\
+        scene: one_cup
+        objects:
+          - {{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: {mass},
+             friction: {friction}, position_m: [{pos[0]}, {pos[1]}]}}
+        """, "scene.yaml")
+
+
+def task(write_task, scene, *steps: str, extra: str = "", success: str = ""):
+    body = textwrap.indent("".join(textwrap.dedent(s) for s in steps), "    ")
+    return bt_manip.load_task(write_task(f"task: t\nscene: {scene}\n{extra}tree:\n  sequence:\n{body}{success}"))
+
+
+def tilt(report, name) -> float:
+    x, y, _, _ = report["objects"][name]["orientation_xyzw"]
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (x * x + y * y)))))
+
+
+def test_pick_and_place_cup_gently_and_precisely():
+    r = run_task(bt_manip.load_task(TASKS / "pick_and_place_cup.yaml"), seed=0)
+    assert r["exit_code"] == 0, r["failure"]
+    c = r["criteria"][0]["value"]
+    assert c["error_m"] < 0.005 and not c["held"] and tilt(r, "cup") < 2
+    # Set down through the wrist sensor with a soft grip: far below the 40 N limit.
+    assert r["safety"]["peak_force_n"] < 15 and not r["safety"]["estop"]
+    assert r["safety"]["max_tcp_speed_mps"] < 0.27
+    assert r["failures"] == []
+
+
+class PutGrasp:
+    """Observer that writes a hand-made grasp to the blackboard before the first tick."""
+
+    def __init__(self, grasp: Grasp):
+        self.grasp = grasp
+
+    def on_start(self, run):
+        py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/g", self.grasp)
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        pass
+
+
+def test_close_gripper_off_centre_squeezes_out_slipped(write_task):
+    # A chord 28 mm off the axis of a slippery cup: the contacts are far outside the friction cones.
+    scene = cup_scene(write_task, friction=0.3, pos=(0.5, 0.0))
+    t = task(write_task, scene, """\
+        - approach: {grasp: "{g}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        """, extra="blackboard: {g: null}\n")
+    g = Grasp((0.5, 0.028, 0.695), tuple(top_down_quat(0.0)), 0.07, (0, 0, -1.0), 1.0, "top", "cup")
+    r = run_task(t, observers=[PutGrasp(g)])
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "SLIPPED"
+    assert r["failure"]["node"] == "tree.sequence[1].close_gripper"
+    assert "squeezed out" in r["failure"]["message"]
+    # The cup was pushed aside, not grasped.
+    moved = np.subtract(r["objects"]["cup"]["position_m"][:2], r["objects"]["cup"]["initial_position_m"][:2])
+    assert np.linalg.norm(moved) > 0.01
+
+
+def test_gripper_timeouts(write_task):
+    scene = cup_scene(write_task)
+    r = run_task(task(write_task, scene, "- open_gripper: {width_m: 0.02, timeout_s: 0.05}\n"))
+    assert r["failure"]["reason"] == "TIMEOUT" and "opening stuck" in r["failure"]["message"]
+    r = run_task(task(write_task, scene, "- close_gripper: {max_force_n: 10, timeout_s: 0.05}\n"))
+    assert r["failure"]["reason"] == "TIMEOUT" and "still closing" in r["failure"]["message"]
+
+
+def test_heavy_slippery_cup_slips_on_lift(write_task):
+    scene = cup_scene(write_task, mass=3.0, friction=0.15)
+    r = run_task(task(write_task, scene, PICK.replace("max_force_n: 20", "max_force_n: 10")))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "SLIPPED"
+    assert r["failure"]["kind"] == "lift"
+    cup = r["objects"]["cup"]
+    assert cup["position_m"][2] - cup["initial_position_m"][2] < 0.01  # it stayed on the table
+
+
+def test_transport_out_of_reach_and_place_without_contact(write_task):
+    scene = cup_scene(write_task)
+    r = run_task(task(write_task, scene, PICK, "- transport: {grasp: \"{grasp}\", position_m: [1.05, 0.0]}\n"))
+    assert r["failure"]["reason"] == "IK_UNREACHABLE" and r["failure"]["kind"] == "transport"
+    # Told the surface is 2 cm higher than it is: it lowers to the target height, feels nothing,
+    # and releases there; the cup drops the last 12 mm and stands.
+    r = run_task(task(write_task, scene, PICK, """\
+        - transport: {grasp: "{grasp}", position_m: [0.5, -0.15]}
+        - place: {grasp: "{grasp}", surface_z_m: 0.645}
+        - retreat: {distance_m: 0.05}
+        """))
+    assert r["exit_code"] == 0, r["failure"]
+    assert tilt(r, "cup") < 5
+    assert abs(r["objects"]["cup"]["position_m"][2] - 0.675) < 0.002
+
+
+def test_place_and_retreat_refuse(write_task):
+    scene = cup_scene(write_task)
+    r = run_task(task(write_task, scene, """\
+        - detect_object: {target: cup, output: "{cup}"}
+        - plan_grasp:    {object: "{cup}", output: "{grasps}"}
+        - approach:      {grasp: "{grasps}", chosen: "{grasp}"}
+        - place:         {grasp: "{grasp}"}
+        """))
+    assert r["failure"]["reason"] == "SLIPPED" and "nothing is held" in r["failure"]["message"]
+    r = run_task(task(write_task, scene, "- retreat: {distance_m: 0.5}\n"))
+    assert r["failure"]["reason"] == "IK_UNREACHABLE" and r["failure"]["kind"] == "retreat"
