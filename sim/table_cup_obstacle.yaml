@@ -17,6 +17,7 @@ objects:
     shape: urdf
     urdf: overhead_bar.urdf
     fixed: true
+    perceived: false
     footprint_m: 0.01
     z_offset_m: 0.295
     position_m: [0.51, 0.0]

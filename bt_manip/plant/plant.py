@@ -22,8 +22,8 @@ import pybullet as p
 import pybullet_data
 
 from .camera import Camera, Frame
-from .geometry import quat_from_yaw
-from .panda import FINGER_JOINTS, Panda
+from .geometry import quat_from_yaw, quat_to_matrix
+from .panda import FINGER_JOINTS, HAND_LINK, Panda
 from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
 
 
@@ -147,7 +147,7 @@ class Plant:
 
         #: People moving in the scene (their bodies are in human_body_ids).
         self.humans = add_humans(self)
-        labels = {o.body: (o.name, o.category) for o in self.objects.values()}
+        labels = {o.body: (o.name, o.category) for o in self.objects.values() if o.spec.perceived}
         labels[self.table] = ("table", "table")
         labels[self.robot] = ("robot", "robot")
         for h in self.humans:
@@ -277,9 +277,25 @@ class Plant:
         return out[0], out[1]
 
     def grasped_body(self) -> int | None:
-        """A body squeezed between both fingers, if any."""
-        left, right = self.finger_contacts()
-        both = sorted(left & right)
+        """A body squeezed between both fingers, if any.
+
+        Both fingers must touch it with contact normals along the closing axis, opposed: open
+        fingertips that both land on top of a bar are touching it, not holding it.
+        """
+        c = self.client
+        y = quat_to_matrix(p.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[5])[:, 1]
+        sides: list[dict[int, float]] = []
+        for link in FINGER_JOINTS:
+            best: dict[int, float] = {}
+            for pt in p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c):
+                if pt[2] == self.robot:
+                    continue
+                along = float(np.dot(pt[7], y))  # normal on the body, towards the finger
+                if abs(along) > abs(best.get(pt[2], 0.0)):
+                    best[pt[2]] = along
+            sides.append(best)
+        both = sorted(b for b in set(sides[0]) & set(sides[1])
+                      if abs(sides[0][b]) > 0.5 and abs(sides[1][b]) > 0.5 and sides[0][b] * sides[1][b] < 0)
         return both[0] if both else None
 
     def grip_force_n(self) -> float:

@@ -80,6 +80,8 @@ class ObjectBase(Spec):
     yaw_rad: float | Range = Field(0.0, description="Yaw (rad), or a [low, high] range.")
     friction: float | Range = Field(1.0, description="Lateral friction coefficient, or a [low, high] range.")
     color_rgba: Rgba = (0.85, 0.35, 0.2, 1.0)
+    perceived: bool = Field(True, description="false: the camera's segmentation does not report it (an "
+                            "unmodelled obstacle that perception and planning know nothing about).")
 
     @model_validator(mode="after")
     def _placement(self) -> "ObjectBase":
