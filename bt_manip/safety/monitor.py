@@ -177,7 +177,8 @@ class SafetyMonitor:
             preset = ImpedanceParams(preset.mass_kg, self.limits.impedance_stiffness_npm, preset.damping_ratio)
         arm.impedance.set_params(preset)
         self.link_names = arm.link_names()
-        self._object_bodies = {o.body for o in plant.objects.values()}
+        # Objects the robot may hold: the scene's objects that perception can see.
+        self._object_bodies = {o.body for o in plant.objects.values() if getattr(o.spec, "perceived", True)}
         humans = getattr(plant, "humans", []) or []
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
