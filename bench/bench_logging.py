@@ -53,6 +53,7 @@ def _in_process(task: Path, reps: int, seeds: list[int], mcap: bool) -> dict:
                     with_mcap.append(time.perf_counter() - t0)
     out = {"plain": statistics.median(plain), "logged": statistics.median(logged),
            "cpu_plain": statistics.median(cpu_plain), "cpu_logged": statistics.median(cpu_logged),
+           "min_plain": min(plain), "min_logged": min(logged),
            "size": statistics.median(sizes), "n": len(plain)}
     if with_mcap:
         out["mcap"] = statistics.median(with_mcap)
@@ -89,6 +90,8 @@ def main() -> int:
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores:")
     print(f"  run_task  no log {r['plain']:.3f} s | rerun recording {r['logged']:.3f} s | "
           f"ratio {r['logged'] / r['plain']:.2f}x | recording {r['size'] / 1e6:.2f} MB")
+    print(f"  best of {r['n']}: no log {r['min_plain']:.3f} s | rerun recording {r['min_logged']:.3f} s | "
+          f"ratio {r['min_logged'] / r['min_plain']:.2f}x (least disturbed by other load)")
     print(f"  CPU time  no log {r['cpu_plain']:.3f} s | rerun recording {r['cpu_logged']:.3f} s | "
           f"ratio {r['cpu_logged'] / r['cpu_plain']:.2f}x (process CPU, all threads)")
     if "mcap" in r:

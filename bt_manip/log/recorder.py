@@ -104,7 +104,7 @@ SAFETY_MODES = {"normal": (60, 180, 75, 255), "hold": (80, 150, 230, 255), "comp
 class RerunRecorder:
     """Runner observer that writes one run to ``path`` (an ``.rrd`` file). See the module doc."""
 
-    def __init__(self, path: str | Path, *, keep: str = "all", flush_every: int = 30,
+    def __init__(self, path: str | Path, *, keep: str = "all", flush_every: int = 60,
                  full_meshes: bool = False):
         if keep not in ("all", "failures"):
             raise ValueError(f"keep must be 'all' or 'failures' (got {keep!r})")

@@ -212,10 +212,17 @@ class SceneLogger:
                     pos, orn = st[4], st[5]
                 pose = (*pos, *orn)
                 last = link.last
-                if last is not None and max(abs(a - b) for a, b in zip(pose, last)) < MOVE_EPS:
+                if last is not None and _near(pose, last):
                     continue
                 link.last = pose
                 batch.transform(link.entity, tick, t, pos, orn)
+
+
+def _near(a: tuple, b: tuple, eps: float = MOVE_EPS) -> bool:
+    """Every component of two 7-tuples within ``eps`` (unrolled: this runs for every link every tick)."""
+    return (-eps < a[0] - b[0] < eps and -eps < a[1] - b[1] < eps and -eps < a[2] - b[2] < eps
+            and -eps < a[3] - b[3] < eps and -eps < a[4] - b[4] < eps and -eps < a[5] - b[5] < eps
+            and -eps < a[6] - b[6] < eps)
 
 
 def _media_type(path: str) -> str:

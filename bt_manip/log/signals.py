@@ -11,30 +11,38 @@ from __future__ import annotations
 
 import signal
 import threading
-from contextlib import contextmanager
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-@contextmanager
-def deferred_signals():
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending: list[tuple[int, object]] = []
+class deferred_signals:
+    """``with deferred_signals(): ...`` (a class, not a generator: it is entered every tick)."""
 
-    def hold(signum, frame):
-        pending.append((signum, frame))
+    __slots__ = ("old", "pending")
 
-    old = {}
-    try:
-        for s in _SIGNALS:
-            old[s] = signal.signal(s, hold)
-        yield
-    finally:
+    def __enter__(self):
+        self.old = None
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        self.pending = []
+        old = {}
+        try:
+            for s in _SIGNALS:
+                old[s] = signal.signal(s, self._hold)
+        finally:
+            self.old = old
+        return self
+
+    def _hold(self, signum, frame):
+        self.pending.append((signum, frame))
+
+    def __exit__(self, *exc) -> None:
+        old = self.old
+        if old is None:
+            return
         for s, h in old.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
-        for signum, frame in pending:
+        for signum, frame in self.pending:
             h = old.get(signum)
             if callable(h):
                 h(signum, frame)  # SIGINT's default handler raises KeyboardInterrupt here
