@@ -167,6 +167,7 @@ class SafetyMonitor:
     def attach(self, plant: "Plant") -> "SafetyMonitor":
         self.plant = plant
         self._weights = deque(maxlen=plant.wrist.buf.maxlen)
+        self._skin: deque[list[float]] = deque(maxlen=plant.wrist.buf.maxlen)
         plant.step_hooks.insert(0, self)
         plant.safety = self
         arm = plant.arm
@@ -333,7 +334,29 @@ class SafetyMonitor:
             carried = max(0.0, weight - self._support_force(plant, held))
         self._weights.append(carried)
         plant.wrist.payload_n = statistics.median(self._weights)  # np.median's value, 20x cheaper on 5 floats
-        return -plant.wrist.force
+        return -plant.wrist.force + self._skin_force(plant)
+
+    def _skin_force(self, plant: "Plant") -> np.ndarray:
+        """Force (N, world) of people pressing on the arm above the wrist sensor, as a pressure-
+        sensitive cover on those links (as on collaborative arms) would measure it: the contact
+        forces with people's bodies, through the same running median as the wrist signal.
+
+        The wrist sensor feels only the hand: a push on the forearm or the flange would otherwise
+        meet a stiff, unyielding arm (measured: 40-60 N on panda_link7 while the wrist read < 6 N).
+        """
+        total = [0.0, 0.0, 0.0]
+        if plant.human_body_ids:
+            humans = plant.human_body_ids
+            for pt in p.getContactPoints(bodyA=plant.robot, physicsClientId=plant.client):
+                if pt[2] in humans and pt[3] not in SENSED_LINKS and pt[9] > 0.0:
+                    n = pt[7]  # normal on B (the person) pointing toward A (the robot)
+                    total[0] += pt[9] * n[0]
+                    total[1] += pt[9] * n[1]
+                    total[2] += pt[9] * n[2]
+        self._skin.append(total)
+        if not any(any(v) for v in self._skin):
+            return np.zeros(3)
+        return np.array([statistics.median(v[i] for v in self._skin) for i in range(3)])
 
     def _support_force(self, plant: "Plant", body: int) -> float:
         """Vertical force (N) that bodies other than the robot and people exert on ``body``."""
