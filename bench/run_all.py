@@ -35,11 +35,15 @@ def main() -> int:
     failed = []
     for f in files:
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, str(f)], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+        lines = []
+        with subprocess.Popen([sys.executable, "-u", str(f)], cwd=ROOT, stdout=subprocess.PIPE, text=True) as proc:
+            for line in proc.stdout:  # shown as it comes: some benchmarks take minutes
+                print(line, end="", flush=True)
+                lines.append(line.rstrip("\n"))
         took = time.perf_counter() - t0
-        text = proc.stdout.rstrip() + f"\n[{f.name}: exit {proc.returncode}, {took:.1f} s]\n"
-        print(text, flush=True)
-        log.append(text)
+        footer = f"[{f.name}: exit {proc.returncode}, {took:.1f} s]\n"
+        print(footer, flush=True)
+        log.append("\n".join(lines) + "\n" + footer)
         if proc.returncode != 0:
             failed.append(f.name)
     summary = f"{len(files) - len(failed)}/{len(files)} benchmarks ran" + (
