@@ -20,7 +20,7 @@ from _util import ROOT, TASKS, env_int, machine, table
 
 def run_eval(task: str, episodes: int, workers: int, out: Path) -> tuple[dict, float]:
     cmd = [sys.executable, "-m", "bt_manip", "eval", task, "--episodes", str(episodes), "--workers",
-           str(workers), "--report", str(out), "--quiet"]
+           str(workers), "--report", str(out), "--quiet", "--record", "none"]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0

@@ -75,9 +75,12 @@ def test_bt_run_reproduces_an_episode(pick_evals, tmp_path):
 def test_failure_reason_in_breakdown_and_exit_codes(write_task, tmp_path):
     task = write_task(GRIP_NOTHING)
     out = tmp_path / "eval.json"
+    rec = tmp_path / "rec"
     proc = run_cli("eval", str(task), "--episodes", "2", "--workers", "2", "--seed", "5",
-                   "--report", str(out), "--quiet")
+                   "--report", str(out), "--quiet", "--record-dir", str(rec))
     assert proc.returncode == 0, proc.stderr  # the evaluation completed; the rate does not matter
+    # By default the recordings of the failed episodes are kept, one per episode.
+    assert len(list(rec.glob("*.rrd"))) == 2
     rep = json.loads(out.read_text())
     assert rep["episodes"] == 2 and rep["successes"] == 0 and rep["success_rate"] == 0.0
     assert rep["failures_by_reason"] == {"NO_CONTACT": 2}
@@ -87,9 +90,9 @@ def test_failure_reason_in_breakdown_and_exit_codes(write_task, tmp_path):
         assert "close_gripper" in r["node"] and "without" in r["message"]
     assert "NO_CONTACT 2 (seeds 5, 6)" in proc.stdout
     assert f"reproduce: bt-run {task} --seed 5" in proc.stdout
-    low = run_cli("eval", str(task), "--episodes", "1", "--min-success", "0.5", "--quiet")
+    low = run_cli("eval", str(task), "--episodes", "1", "--min-success", "0.5", "--quiet", "--record", "none")
     assert low.returncode == 1 and "BELOW" in low.stdout
-    ok = run_cli("eval", str(task), "--episodes", "1", "--min-success", "0", "--quiet")
+    ok = run_cli("eval", str(task), "--episodes", "1", "--min-success", "0", "--quiet", "--record", "none")
     assert ok.returncode == 0
 
 

@@ -36,8 +36,8 @@ def add_parser(sub, name):
     p.add_argument("--address", metavar="ADDR", help="ray cluster address (with --backend ray); default: a local ray")
     p.add_argument("--min-success", type=_rate, metavar="R",
                    help="exit 1 when the success rate is below R (0.9 or 90%%)")
-    p.add_argument("--record", choices=RECORD_MODES, default="none",
-                   help="keep rerun recordings of failed episodes, of all, or none (default)")
+    p.add_argument("--record", choices=RECORD_MODES, default="failures",
+                   help="keep the rerun recordings of failed episodes (default), of all, or of none")
     p.add_argument("--record-dir", metavar="DIR", help="where recordings go (default runs/<task>/eval-<time>/)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
