@@ -11,6 +11,8 @@ Exit codes: 0 the tree succeeded and every criterion holds; 1 the task failed; 2
 from __future__ import annotations
 
 import json
+import signal
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -122,6 +124,34 @@ def run_task(
             plant.close()
 
 
+class _DeferredInterrupt:
+    """Ctrl-C and SIGTERM end the run at the next tick boundary, so every tick that was counted is
+    also logged completely. A second signal interrupts at once."""
+
+    SIGNALS = ("SIGINT", "SIGTERM")
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+        self._previous: dict = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self.signal_name is not None:
+            raise KeyboardInterrupt(signal.Signals(signum).name)
+        self.signal_name = signal.Signals(signum).name
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for name in self.SIGNALS:
+            sig = getattr(signal, name)
+            self._previous[sig] = signal.signal(sig, self._handle)
+
+    def uninstall(self) -> None:
+        for sig, prev in self._previous.items():
+            signal.signal(sig, prev)
+        self._previous.clear()
+
+
 def _execute(run: Run, observers: list[Observer]) -> dict:
     task, plant, tree = run.task, run.plant, run.tree
     tick_dt = 1.0 / task.tick_hz
@@ -129,8 +159,12 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
     for ob in observers:
         ob.on_start(run)
     timed_out = False
+    stop = _DeferredInterrupt()
     try:
+        stop.install()
         while True:
+            if stop.signal_name:
+                raise KeyboardInterrupt(stop.signal_name)
             tree.tick()
             run.tick += 1
             for ob in observers:
@@ -148,7 +182,9 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
         run.status = "TIMEOUT" if timed_out else tree.root.status.name
     except KeyboardInterrupt as exc:
         run.status = "INTERRUPTED"
-        run.error = f"interrupted ({exc})" if str(exc) else "interrupted by the user (Ctrl-C)"
+        name = str(exc)
+        run.error = (f"interrupted ({name})" if name and name != "SIGINT"
+                     else "interrupted by the user (Ctrl-C)")
     except Exception as exc:  # a skill or plugin raised: report it, keep the logs
         node = _failing_node(exc)
         run.status = "ERROR"
@@ -156,6 +192,8 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
         where = f"{node}: " if node else ""
         run.error = f"{where}{type(exc).__name__}: {exc}"
         run.error_trace = traceback.format_exc()  # type: ignore[attr-defined]
+    finally:
+        stop.uninstall()
     report = make_report(run, timed_out)
     for ob in observers:
         try:
