@@ -121,6 +121,7 @@ def plan_force_closure(est: ObjectEstimate, p: PlanParams, base_xy, obstacles: n
     rho = max(est.size_m.get("radius_m", 0.0), 0.5 * max(est.size_m.get("x_m", 0), est.size_m.get("y_m", 0)),
               0.5 * est.height_m, 0.02)
     scored = []
+    qualities: dict = {}
     for c in cands:
         if not fits(c, p):
             stats["too_wide"] += 1
@@ -131,8 +132,13 @@ def plan_force_closure(est: ObjectEstimate, p: PlanParams, base_xy, obstacles: n
         if collides(c, p, obstacles):
             stats["collide"] += 1
             continue
-        q = grasp_quality(c.contacts, p.friction, com, rho, m * G, c.normal_uncertainty_rad,
-                          load_factor=p.load_factor)
+        # Candidates that differ only in the hand's flip about the closing axis share their contacts:
+        # their quality (a convex hull in wrench space, the planner's main cost) is computed once.
+        key = (tuple(v.tobytes() for pt in c.contacts for v in pt), c.normal_uncertainty_rad)
+        q = qualities.get(key)
+        if q is None:
+            q = qualities[key] = grasp_quality(c.contacts, p.friction, com, rho, m * G, c.normal_uncertainty_rad,
+                                               load_factor=p.load_factor)
         if not q.force_closure or q.antipodal_margin_rad <= 0:
             stats["not_closure"] += 1
             continue

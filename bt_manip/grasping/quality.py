@@ -53,6 +53,11 @@ def antipodal_margin(contacts, mu: float, normal_uncertainty_rad: float = 0.0) -
     return math.atan(mu) - max(th1, th2) - normal_uncertainty_rad
 
 
+#: Unit directions of the friction cone's edges in the tangent plane (cos, sin of 2 pi k / CONE_EDGES).
+_EDGE_COS = np.array([math.cos(2 * math.pi * k / CONE_EDGES) for k in range(CONE_EDGES)])[:, None]
+_EDGE_SIN = np.array([math.sin(2 * math.pi * k / CONE_EDGES) for k in range(CONE_EDGES)])[:, None]
+
+
 def contact_wrenches(p: np.ndarray, n: np.ndarray, mu: float, torsion: float, ref: np.ndarray, rho: float) -> np.ndarray:
     """Wrenches (k, 6) spanning one soft contact's set at unit normal force."""
     n = n / np.linalg.norm(n)
@@ -62,14 +67,16 @@ def contact_wrenches(p: np.ndarray, n: np.ndarray, mu: float, torsion: float, re
     t1 /= np.linalg.norm(t1)
     t2 = np.cross(n, t1)
     r = p - ref
-    out = []
-    for k in range(CONE_EDGES):
-        b = 2 * math.pi * k / CONE_EDGES
-        f = n + mu * (math.cos(b) * t1 + math.sin(b) * t2)
-        out.append(np.concatenate([f, np.cross(r, f) / rho]))
-    for s in (1.0, -1.0):  # torsional friction about the normal
-        out.append(np.concatenate([n, (np.cross(r, n) + s * torsion * n) / rho]))
-    return np.array(out)
+    out = np.empty((CONE_EDGES + 2, 6))
+    # All cone edges at once (the same operations, in the same order, as edge by edge).
+    f = n + mu * (_EDGE_COS * t1 + _EDGE_SIN * t2)
+    out[:CONE_EDGES, :3] = f
+    out[:CONE_EDGES, 3:] = np.cross(r, f) / rho
+    rn = np.cross(r, n)
+    for i, s in enumerate((1.0, -1.0)):  # torsional friction about the normal
+        out[CONE_EDGES + i, :3] = n
+        out[CONE_EDGES + i, 3:] = (rn + s * torsion * n) / rho
+    return out
 
 
 def grasp_quality(contacts, mu: float, com: np.ndarray, rho: float, weight_n: float,
