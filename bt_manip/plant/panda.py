@@ -64,6 +64,19 @@ SWEEP_FACTOR = 1.5
 SWEEP_FLOOR_MPS = 0.05
 
 
+def _max_row_norm(d: np.ndarray) -> float:
+    """``float(np.max(np.linalg.norm(d, axis=1)))``, bit for bit, without its overhead (it runs at
+    every physics step): numpy's row norm is ``sqrt(add.reduce(d * d, axis=1))``, and the square
+    root, being monotonic and exactly rounded, commutes with the maximum."""
+    return math.sqrt(float(np.add.reduce(d * d, axis=1).max()))
+
+
+# Constant arguments of the per-step motor command (built once, not at every physics step).
+_FORCES = list(MAX_TORQUE_NM)
+_POSITION_GAINS = [0.2] * 7
+_VELOCITY_GAINS = [1.0] * 7
+
+
 @dataclass(frozen=True)
 class ImpedanceParams:
     """A translational mass-spring-damper per world axis: M x'' + D x' + K x = F_ext."""
@@ -217,8 +230,9 @@ class KinematicModel:
         self.upper = np.array([i[9] for i in info]) - JOINT_MARGIN_RAD
 
     def set_q(self, q) -> None:
-        for j, v in zip(ARM_JOINTS, q):
-            p.resetJointState(self.body, j, float(v), physicsClientId=self.client)
+        # One call for the seven joints (a third of the cost of seven resetJointState calls; the
+        # same joint positions). This copy is never stepped, so its joint velocities stay zero.
+        p.resetJointStatesMultiDof(self.body, ARM_JOINTS, [[float(v)] for v in q], physicsClientId=self.client)
 
     def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
         self.set_q(q)
@@ -505,7 +519,8 @@ class Panda:
         if m.at_end and not self.paused:
             m.settle_time_s += dt
             tpos, torn = self.tcp_pose()
-            perr = float(np.linalg.norm(tpos - m.goal_pos))
+            e = tpos - m.goal_pos
+            perr = math.sqrt(e.dot(e))  # np.linalg.norm's value (sqrt of the dot product), bit for bit
             oerr = quat_angle(torn, m.goal_orn)
             m.final_error_m = perr
             if perr <= m.pos_tol_m and oerr <= m.orn_tol_rad:
@@ -527,7 +542,7 @@ class Panda:
         # kinematic copy: a joint move may swing the elbow faster than the TCP moves.
         p0 = self.kin.points(q_at(t))
         p1 = self.kin.points(q_at(min(jm["T"], t + dt)))
-        v_full = float(np.max(np.linalg.norm(p1 - p0, axis=1))) / dt
+        v_full = _max_row_norm(p1 - p0) / dt
         jm["v_full"] = v_full
         target = 1.0 if v_full < 1e-6 else min(1.0, self.speed_cap_mps / v_full)
         span = max(v_full, 0.05)
@@ -578,7 +593,7 @@ class Panda:
         else:
             p0 = self.kin.points(q_prev)
         p1 = self.kin.points(q_new)
-        v = float(np.max(np.linalg.norm(p1 - p0, axis=1))) / dt
+        v = _max_row_norm(p1 - p0) / dt
         if v > v_max > 0.0:
             q_new = q_prev + (q_new - q_prev) * (v_max / v)
             p1 = self.kin.points(q_new)
@@ -594,9 +609,9 @@ class Panda:
 
     def _apply_arm(self, dq_ff: np.ndarray) -> None:
         p.setJointMotorControlArray(
-            self.body, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=list(self.q_cmd),
-            targetVelocities=list(dq_ff), forces=list(MAX_TORQUE_NM),
-            positionGains=[0.2] * 7, velocityGains=[1.0] * 7, physicsClientId=self.client,
+            self.body, ARM_JOINTS, p.POSITION_CONTROL, targetPositions=np.asarray(self.q_cmd, dtype=float).tolist(),
+            targetVelocities=dq_ff.tolist(), forces=_FORCES, positionGains=_POSITION_GAINS,
+            velocityGains=_VELOCITY_GAINS, physicsClientId=self.client,
         )
 
     def _apply_gripper(self) -> None:

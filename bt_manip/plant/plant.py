@@ -289,11 +289,14 @@ class Plant:
         fingertips that both land on top of a bar are touching it, not holding it.
         """
         c = self.client
+        pts = [p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c) for link in FINGER_JOINTS]
+        if not (pts[0] and pts[1]):
+            return None  # (runs at every physics step; mostly no finger touches anything)
         y = quat_to_matrix(p.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[5])[:, 1]
         sides: list[dict[int, float]] = []
-        for link in FINGER_JOINTS:
+        for link_pts in pts:
             best: dict[int, float] = {}
-            for pt in p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c):
+            for pt in link_pts:
                 if pt[2] == self.robot:
                     continue
                 along = float(np.dot(pt[7], y))  # normal on the body, towards the finger

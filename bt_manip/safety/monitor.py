@@ -251,7 +251,8 @@ class SafetyMonitor:
         arm = plant.arm
         dt = plant.dt
         self.steps += 1
-        speed = float(np.linalg.norm(arm.tcp_velocity()))
+        v = arm.tcp_velocity()
+        speed = math.sqrt(v.dot(v))  # np.linalg.norm(v) bit for bit (sqrt of the dot), at a fifth of its cost
         self.tcp_speed_mps = speed
         self.max_tcp_speed_mps = max(self.max_tcp_speed_mps, speed)
         held = plant.grasped_body()
@@ -259,7 +260,7 @@ class SafetyMonitor:
             held = None  # only a scene object can be held: a bar between both fingertips is a collision
         self.held_body = held
         force = self._external_force(plant, held)
-        fn = float(np.linalg.norm(force))
+        fn = math.sqrt(force.dot(force))  # np.linalg.norm(force), bit for bit
         self.external_force = force
         self.force_n = fn
         self.peak_force_n = max(self.peak_force_n, fn)
