@@ -99,6 +99,36 @@ def collides(c: Candidate, p: PlanParams, obstacles: np.ndarray) -> int:
     return n
 
 
+def quality_key(c: Candidate, com: np.ndarray) -> tuple:
+    """Key under which candidates share one :func:`grasp_quality`.
+
+    The quality depends only on the two contacts relative to the centre of mass, and not on their
+    order; a turn about the vertical axis through the centre of mass turns every contact wrench by
+    an orthogonal map of wrench space (forces and torques turn alike), which leaves the
+    wrench-space epsilon, the lift wrench's direction and the antipodal angles as they are. So the
+    key is the contacts in a frame turned to put the first contact's offset on +x, the order with
+    the smaller key first, rounded to 1e-9 (rounding only ever separates equal configurations,
+    which are then computed twice). A cylinder's 72 candidates need 7 hulls instead of 72.
+    A near-vertical normal gets its own key: its friction cone's edges are not laid out relative
+    to the horizontal (see ``contact_wrenches``), so a turned copy is not the same cone.
+    """
+    if any(abs(float(n[2])) > 0.999 for _, n in c.contacts):
+        return ("exact", tuple(v.tobytes() for pt in c.contacts for v in pt), c.normal_uncertainty_rad)
+
+    def canonical(pair) -> tuple:
+        (p0, n0), (p1, n1) = pair
+        r0, r1 = p0 - com, p1 - com
+        phi = math.atan2(float(r0[1]), float(r0[0]))
+        cs, sn = math.cos(phi), math.sin(phi)
+        out = []
+        for v in (r0, n0, r1, n1):
+            x, y, z = float(v[0]), float(v[1]), float(v[2])
+            out += [round(cs * x + sn * y, 9) + 0.0, round(-sn * x + cs * y, 9) + 0.0, round(z, 9) + 0.0]
+        return tuple(out)
+
+    return ("turned", min(canonical(c.contacts), canonical(c.contacts[::-1])), c.normal_uncertainty_rad)
+
+
 def to_grasp(c: Candidate, est: ObjectEstimate, score: float, meta: dict) -> Grasp:
     R = quat_to_matrix(c.orn)
     bottom = np.array([est.position_m[0], est.position_m[1], est.support_z_m])
@@ -132,9 +162,10 @@ def plan_force_closure(est: ObjectEstimate, p: PlanParams, base_xy, obstacles: n
         if collides(c, p, obstacles):
             stats["collide"] += 1
             continue
-        # Candidates that differ only in the hand's flip about the closing axis share their contacts:
-        # their quality (a convex hull in wrench space, the planner's main cost) is computed once.
-        key = (tuple(v.tobytes() for pt in c.contacts for v in pt), c.normal_uncertainty_rad)
+        # The quality (a convex hull in wrench space: the planner's main cost) is computed once per
+        # contact configuration; candidates that differ only in the hand's flip or by a turn about
+        # the vertical axis through the centre of mass share it (see quality_key).
+        key = quality_key(c, com)
         q = qualities.get(key)
         if q is None:
             q = qualities[key] = grasp_quality(c.contacts, p.friction, com, rho, m * G, c.normal_uncertainty_rad,
