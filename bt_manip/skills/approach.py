@@ -14,7 +14,7 @@ class ApproachSpec(NodeSpec):
     """Move to the best reachable grasp in ``grasp`` (a grasp or a ranked list)."""
 
     grasp: BBRead = Field(..., description="Blackboard key holding a Grasp or a ranked list of them.")
-    chosen: BBWrite = Field(None, description="Blackboard key that receives the grasp taken "
+    chosen: BBWrite | None = Field(None, description="Blackboard key that receives the grasp taken "
                                    "(transport and place read it).")
     standoff_m: float = Field(0.10, ge=0.02, le=0.30, description="Distance of the pre-grasp pose before the grasp (m).")
     speed_mps: float = Field(0.25, gt=0, le=1.0, description="Speed to the pre-grasp pose (m/s).")

@@ -16,7 +16,7 @@ class PlaceSpec(NodeSpec):
     """Lower the object held with ``grasp`` onto a surface and open the gripper."""
 
     grasp: BBRead = Field(..., description="Blackboard key of the grasp the object was taken with.")
-    target: BBRead = Field(None, description="Blackboard key of a PlaceTarget (its surface height); "
+    target: BBRead | None = Field(None, description="Blackboard key of a PlaceTarget (its surface height); "
                                   "default: the surface the object was picked from.")
     surface_z_m: float | None = Field(None, gt=0, le=2.0, description="Surface height (m), instead of a target.")
     approach_speed_mps: float = Field(0.05, gt=0, le=0.2, description="Speed down to 1 cm above the surface (m/s).")

@@ -21,7 +21,7 @@ class TransportSpec(NodeSpec):
     grasp: BBRead = Field(..., description="Blackboard key of the grasp the object was taken with (approach.chosen).")
     position_m: tuple[float, float] | None = Field(None, description="Target (x, y) of the object's centre (m), "
                                                    "on the surface it was picked from.")
-    target: BBRead = Field(None, description="Blackboard key of a PlaceTarget (plan_place).")
+    target: BBRead | None = Field(None, description="Blackboard key of a PlaceTarget (plan_place).")
     yaw_rad: float | None = Field(None, description="Object yaw at the target (rad), modulo a half turn; "
                                   "default: keep the hand's yaw.")
     carry_height_m: float = Field(0.10, ge=0.0, le=0.4, description="Object bottom above the higher of the two "

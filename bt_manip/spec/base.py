@@ -7,8 +7,9 @@ through the registry (:mod:`bt_manip.registry`).
 from __future__ import annotations
 
 import re
+import types
 from dataclasses import dataclass
-from typing import Annotated, Any, ClassVar, Iterator, Literal
+from typing import Annotated, Any, ClassVar, Iterator, Literal, Union, get_args, get_origin
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
 
@@ -30,6 +31,20 @@ class BB:
     """Field marker: the field names a blackboard key that the node reads or writes."""
 
     access: Literal["read", "write"]
+
+
+def _bb_markers(metadata: list, annotation: Any) -> Iterator[BB]:
+    """The :class:`BB` markers of a field: on the field itself (``BBRead``) or inside an optional
+    (``BBWrite | None``), where pydantic keeps the ``Annotated`` metadata in the union's arguments."""
+    for meta in metadata:
+        if isinstance(meta, BB):
+            yield meta
+    if get_origin(annotation) in (Union, types.UnionType):
+        for arg in get_args(annotation):
+            if get_origin(arg) is Annotated:
+                for meta in arg.__metadata__:
+                    if isinstance(meta, BB):
+                        yield meta
 
 
 #: A field holding ``"{key}"`` that the node reads.
@@ -92,9 +107,8 @@ class NodeSpec(Spec):
         """Field name -> 'read' | 'write' for the blackboard fields of this node kind."""
         out = {}
         for fname, info in cls.model_fields.items():
-            for meta in info.metadata:
-                if isinstance(meta, BB):
-                    out[fname] = meta.access
+            for meta in _bb_markers(info.metadata, info.annotation):
+                out[fname] = meta.access
         return out
 
     def bb_reads(self) -> dict[str, str]:
