@@ -8,12 +8,38 @@ Python API::
     report = bt_manip.run_task(spec, seed=3)               # one episode on the plant
 """
 
-from .builder import build_tree
-from .errors import TaskError
-from .registry import Registry, default_registry
-from .runner import run_task
-from .spec.base import BBRead, BBWrite, NodeSpec, Spec
-from .spec.loader import load_task
+import os as _os
+import sys as _sys
+
+
+def _import_pybullet_quietly() -> None:
+    """Import pybullet once with its C-level "pybullet build time" banner kept off stderr, so that
+    ``bt validate`` and friends print only what they mean. Later ``import pybullet`` is cached."""
+    try:
+        fd = _sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # stderr replaced by an object without a file
+        import pybullet  # noqa: F401
+        return
+    _sys.stderr.flush()
+    saved = _os.dup(fd)
+    devnull = _os.open(_os.devnull, _os.O_WRONLY)
+    try:
+        _os.dup2(devnull, fd)
+        import pybullet  # noqa: F401
+    finally:
+        _os.dup2(saved, fd)
+        _os.close(saved)
+        _os.close(devnull)
+
+
+_import_pybullet_quietly()
+
+from .builder import build_tree  # noqa: E402
+from .errors import TaskError  # noqa: E402
+from .registry import Registry, default_registry  # noqa: E402
+from .runner import run_task  # noqa: E402
+from .spec.base import BBRead, BBWrite, NodeSpec, Spec  # noqa: E402
+from .spec.loader import load_task  # noqa: E402
 
 __all__ = [
     "load_task", "build_tree", "run_task", "Registry", "default_registry", "TaskError",
