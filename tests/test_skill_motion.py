@@ -15,7 +15,7 @@ from bt_manip.plant.geometry import top_down_quat
 from bt_manip.runner import run_task
 from bt_manip.skills.types import Grasp
 
-from .conftest import TASKS
+from .conftest import SIM, TASKS
 
 PICK = """\
 - detect_object: {target: cup, output: "{cup}"}
@@ -133,3 +133,62 @@ def test_place_and_retreat_refuse(write_task):
     assert r["failure"]["reason"] == "SLIPPED" and "nothing is held" in r["failure"]["message"]
     r = run_task(task(write_task, scene, "- retreat: {distance_m: 0.5}\n"))
     assert r["failure"]["reason"] == "IK_UNREACHABLE" and r["failure"]["kind"] == "retreat"
+
+
+class _StartOverTheTray:
+    """Before the first tick, move the joints to where clear_table (seed 3) left the arm after a
+    place in the tray: TCP 0.30 m above the table over the tray's far corner, in a drifted
+    configuration; then record the TCP height at every physics step."""
+
+    Q = [0.8109, 0.7064, -1.6837, -2.1046, 0.7502, 1.9008, -1.2012]
+
+    def __init__(self):
+        self.z: list[float] = []
+        self.z0 = None
+
+    def on_start(self, run):
+        plant, arm = run.plant, run.plant.arm
+        move = arm.move_joints(self.Q, speed_frac=0.5)
+        for _ in range(3000):
+            plant.step()
+            if move["state"] != "running":
+                break
+        assert move["state"] == "done"
+        self.z0 = float(arm.tcp_pose()[0][2])
+        plant.step_hooks.append(lambda *a: self.z.append(float(arm.tcp_pose()[0][2])))
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        pass
+
+
+def test_move_home_does_not_swing_down_from_over_the_tray(write_task):
+    from bt_manip.plant.panda import Q_HOME
+    from bt_manip.plant.plant import Plant
+    from bt_manip.plant.scene import load_scene
+
+    # The premise, on the arm's kinematic copy: the plain joint move home from there dips the TCP
+    # about 9 cm (in clear_table, into a bottle standing in the tray).
+    with Plant(load_scene(SIM / "table_clear.yaml"), seed=3) as plant:
+        kin = plant.arm.kin
+        q0, q1 = np.array(_StartOverTheTray.Q), np.array(Q_HOME)
+        zs = [kin.fk(q0 + (u * u * (3 - 2 * u)) * (q1 - q0))[0][2] for u in np.linspace(0, 1, 25)]
+    assert min(zs) < zs[0] - 0.05
+
+    t = write_task("""\
+        task: home
+        scene: {SIM}/table_clear.yaml
+        tree: {move_home: {}}
+        """)
+    probe = _StartOverTheTray()
+    r = run_task(bt_manip.load_task(t), seed=3, observers=[probe])
+    assert r["exit_code"] == 0, r["failure"]
+    assert abs(probe.z0 - 0.925) < 0.01
+    # move_home rises higher first, so that the joint move keeps the TCP above the 0.30 m safe
+    # height (within its 2 cm allowance), and ends at home.
+    assert min(probe.z) > probe.z0 - 0.025
+    with Plant(load_scene(SIM / "table_clear.yaml"), seed=3) as plant:
+        home_z = plant.arm.kin.fk(np.array(Q_HOME))[0][2]
+    assert abs(probe.z[-1] - home_z) < 0.01

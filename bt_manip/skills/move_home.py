@@ -10,18 +10,28 @@ from ..plant.panda import MAX_JOINT_SPEED_RADPS, Q_HOME
 from ..spec.base import NodeSpec
 from .motion import MotionSkill
 
+#: How far (m) the TCP may dip below the safe height during the joint move home.
+DIP_M = 0.02
+#: Steps (m) in which move_home rises higher when the joint move from lower would dip.
+RISE_STEP_M = 0.025
+
+
 class MoveHomeSpec(NodeSpec):
     """Go home: straight up to a safe height, then a joint move to the home angles."""
 
     speed_mps: float = Field(0.25, gt=0, le=1.0, description="TCP speed bound (m/s).")
     safe_height_m: float = Field(0.30, ge=0.0, le=0.6, description="TCP height above the table to rise to "
-                                 "before the joint move (m).")
+                                 "before the joint move, and to stay above during it (m).")
     timeout_s: float = Field(20.0, gt=0, le=60.0, description="Time allowed for the joint move (s, excluding "
                              "protective stops).")
 
 
 class MoveHome(MotionSkill):
     """Rise straight up (if lower than the safe height), then move the joints to the home angles.
+
+    The joint move keeps the TCP above the safe height (within 2 cm): when the path home from
+    there would swing lower (an elbow that drifted during earlier moves can make it), the arm
+    first rises higher, in 2.5 cm steps up to 25 cm, until the predicted path clears.
 
     The joint move is timed so that the TCP stays under ``speed_mps`` (its path is computed on the
     kinematic copy of the arm beforehand); a joint move has no IK to drift into
@@ -35,11 +45,45 @@ class MoveHome(MotionSkill):
         arm = self.plant.arm
         pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
         self.joint = None
+        q = arm.q()
+        if float(np.max(np.abs(q - np.array(Q_HOME)))) <= 0.01:
+            return
         z_safe = self.plant.table_top_z + self.spec.safe_height_m
-        if pos[2] < z_safe - 1e-3 and float(np.max(np.abs(arm.q() - np.array(Q_HOME)))) > 0.01:
-            goal = np.array([pos[0], pos[1], z_safe])
+        h = self.clear_height(pos, orn, q, z_safe)
+        if h > pos[2] + 1e-3:
+            goal = np.array([pos[0], pos[1], h])
             if self.check_reachable("safe height", goal, orn):
                 self.phases = [("rising", goal, orn, self.spec.speed_mps)]
+
+    def clear_height(self, pos: np.ndarray, orn: np.ndarray, q: np.ndarray, z_safe: float) -> float:
+        """Height (m) to rise to: the lowest of max(current, safe height) + 0, 2.5, ... 25 cm from
+        which the joint move home keeps the TCP above the safe height (less ``DIP_M``), predicted
+        on the arm's kinematic copy. A joint move from an arm whose elbow has drifted can swing the
+        TCP well below its start (measured 11 cm from over the tray in clear_table, into a bottle
+        standing in it). When no height clears, the one whose path stays highest."""
+        kin = self.plant.arm.kin
+        z0 = max(float(pos[2]), z_safe)
+        best_low, best_h = -np.inf, z0
+        for k in range(11):
+            h = z0 + RISE_STEP_M * k
+            if abs(h - pos[2]) < 1e-3:
+                qh = q
+            else:
+                qh, perr, _ = kin.solve(np.array([pos[0], pos[1], h]), orn, q)
+                if perr > 2e-3:
+                    break  # higher is out of reach
+            low = self.lowest_tcp_z(qh)
+            if low >= z_safe - DIP_M:
+                return h
+            if low > best_low:
+                best_low, best_h = low, h
+        return best_h
+
+    def lowest_tcp_z(self, q0: np.ndarray, samples: int = 24) -> float:
+        """Lowest TCP height (m) on the smoothstep joint move q0 -> home, on the kinematic copy."""
+        kin, q1 = self.plant.arm.kin, np.array(Q_HOME)
+        us = np.linspace(0.0, 1.0, samples + 1)
+        return min(float(kin.fk(q0 + (u * u * (3 - 2 * u)) * (q1 - q0))[0][2]) for u in us)
 
     def duration_for_speed(self, q0: np.ndarray, q1: np.ndarray, samples: int = 24) -> float:
         """Shortest duration of the smoothstep joint move q0 -> q1 whose TCP speed stays under
