@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..plant.geometry import matrix_to_quat
+from ..plant.geometry import cross3, matrix_to_quat
 from ..skills.types import ObjectEstimate
 from . import gripper
 
@@ -49,7 +49,7 @@ def frame_quat(approach: np.ndarray, closing: np.ndarray) -> np.ndarray:
     z = approach / np.linalg.norm(approach)
     y = closing - np.dot(closing, z) * z
     y = y / np.linalg.norm(y)
-    x = np.cross(y, z)
+    x = cross3(y, z)
     return matrix_to_quat(np.column_stack([x, y, z]))
 
 

@@ -7,6 +7,8 @@ x +-0.036, y +-0.106 and reaches to 0.035 m behind the TCP; each finger is about
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from ..plant.geometry import quat_to_matrix
@@ -30,10 +32,17 @@ def corners(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
 
+@lru_cache(maxsize=64)
+def _hand_corners(opening_m: float) -> np.ndarray:
+    pts = np.vstack([corners(lo, hi) for lo, hi in boxes(opening_m)])
+    pts.setflags(write=False)  # shared between calls
+    return pts
+
+
 def lowest_point_z(pos, orn, opening_m: float) -> float:
     """World height of the lowest corner of the hand at a TCP pose."""
     R = quat_to_matrix(orn)
-    pts = np.vstack([corners(lo, hi) for lo, hi in boxes(opening_m)])
+    pts = _hand_corners(float(opening_m))
     return float(np.min((pts @ R.T)[:, 2] + pos[2]))
 
 

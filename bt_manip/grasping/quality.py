@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ..plant.geometry import cross3
+
 CONE_EDGES = 8
 
 
@@ -61,18 +63,18 @@ _EDGE_SIN = np.array([math.sin(2 * math.pi * k / CONE_EDGES) for k in range(CONE
 def contact_wrenches(p: np.ndarray, n: np.ndarray, mu: float, torsion: float, ref: np.ndarray, rho: float) -> np.ndarray:
     """Wrenches (k, 6) spanning one soft contact's set at unit normal force."""
     n = n / np.linalg.norm(n)
-    t1 = np.cross(n, [0.0, 0.0, 1.0])
+    t1 = cross3(n, (0.0, 0.0, 1.0))
     if np.linalg.norm(t1) < 1e-6:
-        t1 = np.cross(n, [1.0, 0.0, 0.0])
+        t1 = cross3(n, (1.0, 0.0, 0.0))
     t1 /= np.linalg.norm(t1)
-    t2 = np.cross(n, t1)
+    t2 = cross3(n, t1)
     r = p - ref
     out = np.empty((CONE_EDGES + 2, 6))
     # All cone edges at once (the same operations, in the same order, as edge by edge).
     f = n + mu * (_EDGE_COS * t1 + _EDGE_SIN * t2)
     out[:CONE_EDGES, :3] = f
     out[:CONE_EDGES, 3:] = np.cross(r, f) / rho
-    rn = np.cross(r, n)
+    rn = cross3(r, n)
     for i, s in enumerate((1.0, -1.0)):  # torsional friction about the normal
         out[CONE_EDGES + i, :3] = n
         out[CONE_EDGES + i, 3:] = (rn + s * torsion * n) / rho

@@ -7,6 +7,14 @@ import math
 import numpy as np
 
 
+def cross3(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, bit for bit (numpy computes each component as the same two
+    products and one difference), at a tenth of its cost."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def quat_to_matrix(q) -> np.ndarray:
     x, y, z, w = q
     return np.array(
@@ -57,6 +65,32 @@ def slerp(q1, q2, u: float) -> np.ndarray:
     return (math.sin((1 - u) * th) * q1 + math.sin(u * th) * q2) / s
 
 
+class SlerpPath:
+    """``slerp(q1, q2, u)`` for fixed ends and many ``u``, bit for bit: the parts that do not depend
+    on ``u`` (the dot product, the angle, its sine) are computed once."""
+
+    def __init__(self, q1, q2):
+        q1 = np.asarray(q1, dtype=float)
+        q2 = np.asarray(q2, dtype=float)
+        d = float(np.dot(q1, q2))
+        if d < 0:
+            q2, d = -q2, -d
+        self.q1, self.q2 = q1, q2
+        self.linear = d > 0.9995
+        if self.linear:
+            self.dq = q2 - q1
+        else:
+            self.th = math.acos(d)
+            self.s = math.sin(self.th)
+
+    def __call__(self, u: float) -> np.ndarray:
+        if self.linear:
+            q = self.q1 + u * self.dq
+            return q / np.linalg.norm(q)
+        th = self.th
+        return (math.sin((1 - u) * th) * self.q1 + math.sin(u * th) * self.q2) / self.s
+
+
 def yaw_of(q) -> float:
     m = quat_to_matrix(q)
     return math.atan2(m[1, 0], m[0, 0])
@@ -73,7 +107,7 @@ def top_down_quat(closing_yaw: float) -> np.ndarray:
     """
     y = np.array([math.cos(closing_yaw), math.sin(closing_yaw), 0.0])
     z = np.array([0.0, 0.0, -1.0])
-    x = np.cross(y, z)
+    x = cross3(y, z)
     return matrix_to_quat(np.column_stack([x, y, z]))
 
 

@@ -24,7 +24,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from .geometry import quat_angle, quat_to_matrix, slerp
+from .geometry import SlerpPath, quat_angle, quat_to_matrix
 
 ARM_JOINTS = list(range(7))
 HAND_JOINT = 8  # panda_hand_joint (fixed): carries the wrist force/torque sensor
@@ -183,6 +183,7 @@ class Motion:
     ik_done: bool = False
     length: float = field(init=False)
     lin_len: float = field(init=False)
+    _path: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.lin_len = float(np.linalg.norm(self.goal_pos - self.start_pos))
@@ -207,8 +208,13 @@ class Motion:
         if remaining <= 1e-6:
             self.s = self.length
         u = self.s / self.length
-        pos = self.start_pos + u * (self.goal_pos - self.start_pos)
-        orn = slerp(self.start_orn, self.goal_orn, u)
+        # The path's constant parts, computed once per move (and again should an end be changed).
+        key = (self.start_pos.tobytes(), self.goal_pos.tobytes(), self.start_orn.tobytes(), self.goal_orn.tobytes())
+        if self._path is None or self._path[0] != key:
+            self._path = (key, self.goal_pos - self.start_pos, SlerpPath(self.start_orn, self.goal_orn))
+        _, delta, orn_at = self._path
+        pos = self.start_pos + u * delta
+        orn = orn_at(u)
         return pos, orn
 
     @property
@@ -602,10 +608,10 @@ class Panda:
 
     def _ik(self, pos, orn) -> np.ndarray:
         sol = p.calculateInverseKinematics(
-            self.body, TCP_LINK, list(pos), list(orn), maxNumIterations=5,
-            residualThreshold=1e-5, physicsClientId=self.client,
+            self.body, TCP_LINK, np.asarray(pos, dtype=float).tolist(), np.asarray(orn, dtype=float).tolist(),
+            maxNumIterations=5, residualThreshold=1e-5, physicsClientId=self.client,
         )
-        return np.clip(np.array(sol[:7]), self.lower, self.upper)
+        return np.array(sol[:7]).clip(self.lower, self.upper)  # np.clip's ufunc, without its wrapper
 
     def _apply_arm(self, dq_ff: np.ndarray) -> None:
         p.setJointMotorControlArray(

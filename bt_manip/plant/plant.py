@@ -57,6 +57,10 @@ class WristSensor:
     def __init__(self, arm: Panda, window: int = 5, noise_n: float = 0.0, rng: np.random.Generator | None = None):
         self.arm = arm
         self.buf: deque[np.ndarray] = deque(maxlen=window)
+        # The same readings as ``buf``, one column each, for the per-step median once it is full
+        # (the median does not depend on the order of the readings).
+        self._ring = np.zeros((6, window))
+        self._count = 0
         self.tare = np.zeros(6)
         self.raw = np.zeros(6)
         self.filtered = np.zeros(6)
@@ -74,7 +78,15 @@ class WristSensor:
             n[3:] *= 0.1
             self.raw = self.raw + n
         self.buf.append(self.raw)
-        self.filtered = median_rows(self.buf)
+        w = self.buf.maxlen
+        self._ring[:, self._count % w] = self.raw
+        self._count += 1
+        if self._count >= w:  # median_rows(self.buf)'s values, from the ring (a fifth of the cost)
+            s = np.sort(self._ring, axis=1)
+            h = w // 2
+            self.filtered = s[:, h] if w % 2 else (s[:, h - 1] + s[:, h]) / 2
+        else:
+            self.filtered = median_rows(self.buf)
 
     def set_tare(self) -> None:
         """Take the current filtered reading as zero (hand weight, and a held object's weight)."""
