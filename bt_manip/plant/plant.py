@@ -294,14 +294,19 @@ class Plant:
             out.append({pt[2] for pt in pts if pt[2] != self.robot})
         return out[0], out[1]
 
-    def grasped_body(self) -> int | None:
+    def grasped_body(self, robot_contacts=None) -> int | None:
         """A body squeezed between both fingers, if any.
 
         Both fingers must touch it with contact normals along the closing axis, opposed: open
         fingertips that both land on top of a bar are touching it, not holding it.
+        ``robot_contacts``: ``getContactPoints(bodyA=robot)`` of this step, if the caller has it
+        (the fingers' contacts are then taken from it, in the order pybullet's link filter gives).
         """
         c = self.client
-        pts = [p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c) for link in FINGER_JOINTS]
+        if robot_contacts is not None:
+            pts = [[pt for pt in robot_contacts if pt[3] == link] for link in FINGER_JOINTS]
+        else:
+            pts = [p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c) for link in FINGER_JOINTS]
         if not (pts[0] and pts[1]):
             return None  # (runs at every physics step; mostly no finger touches anything)
         y = quat_to_matrix(p.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[5])[:, 1]

@@ -162,6 +162,7 @@ class SafetyMonitor:
         self._estop_body: int | None = None
         self._nearest = ""
         self._weights: deque[float] = deque(maxlen=5)
+        self._robot_pts: tuple = ()  # the robot's contact points of the current step
 
     # -- installation ------------------------------------------------------------------------
     def attach(self, plant: "Plant") -> "SafetyMonitor":
@@ -255,7 +256,10 @@ class SafetyMonitor:
         speed = math.sqrt(v.dot(v))  # np.linalg.norm(v) bit for bit (sqrt of the dot), at a fifth of its cost
         self.tcp_speed_mps = speed
         self.max_tcp_speed_mps = max(self.max_tcp_speed_mps, speed)
-        held = plant.grasped_body()
+        # Every contact of the robot at this step, queried once and shared by the rules below.
+        robot_pts = p.getContactPoints(bodyA=plant.robot, physicsClientId=plant.client)
+        self._robot_pts = robot_pts
+        held = plant.grasped_body(robot_pts)
         if held is not None and held not in self._object_bodies:
             held = None  # only a scene object can be held: a bar between both fingertips is a collision
         self.held_body = held
@@ -274,7 +278,7 @@ class SafetyMonitor:
 
         self._force_rules(fn)
         exempt = self._handover_state(d, speed)
-        self._collision_rules(plant, held, exempt)
+        self._collision_rules(plant, held, exempt, robot_pts)
         limit = self.speed_limit(d)
         if d is not None and d < self.limits.estop_distance_m and not exempt:
             self.latch("human_distance", d, self.limits.estop_distance_m, self._nearest)
@@ -348,7 +352,7 @@ class SafetyMonitor:
         total = [0.0, 0.0, 0.0]
         if plant.human_body_ids:
             humans = plant.human_body_ids
-            for pt in p.getContactPoints(bodyA=plant.robot, physicsClientId=plant.client):
+            for pt in self._robot_pts:
                 if pt[2] in humans and pt[3] not in SENSED_LINKS and pt[9] > 0.0:
                     n = pt[7]  # normal on B (the person) pointing toward A (the robot)
                     total[0] += pt[9] * n[0]
@@ -514,8 +518,9 @@ class SafetyMonitor:
                     allowed.add(pt[2])  # the surface it rests on
         return allowed
 
-    def _collision_rules(self, plant: "Plant", held: int | None, exempt: bool) -> None:
-        pts = p.getContactPoints(bodyA=plant.robot, physicsClientId=plant.client)
+    def _collision_rules(self, plant: "Plant", held: int | None, exempt: bool, pts=None) -> None:
+        if pts is None:
+            pts = p.getContactPoints(bodyA=plant.robot, physicsClientId=plant.client)
         if not pts or self.estop is not None:
             return
         allowed = None
