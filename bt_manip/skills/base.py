@@ -63,7 +63,11 @@ class Skill(py_trees.behaviour.Behaviour):
         return self.poll()
 
     def terminate(self, new_status: Status) -> None:
-        if new_status == Status.INVALID:
+        # Only a skill interrupted while it runs cancels. A finished skill is also stopped with
+        # INVALID later (a selector with memory clears the children before its current one, a
+        # sequence restarting clears the last round's) and must not cancel the motion a later
+        # skill has started since.
+        if new_status == Status.INVALID and self.status == Status.RUNNING:
             self.cancel()
 
     # -- for subclasses ----------------------------------------------------------------------

@@ -70,6 +70,7 @@ class MoveHome(MotionSkill):
         if jm["state"] == "failed":
             return self.fail("TRACKING", "the arm did not settle at the home joint angles")
         if self.active_now() - self.t_joint > self.spec.timeout_s:
+            arm.cancel()
             return self.fail("TIMEOUT", f"home joint move not done after {self.spec.timeout_s:.1f} s")
         err = float(np.max(np.abs(arm.q() - np.array(Q_HOME))))
         self.feedback_message = f"to the home angles [max error {err:.3f} rad]"

@@ -1,0 +1,202 @@
+"""Failure reasons of the skills and conditions on the real plant, one genuine cause each.
+
+Each test builds the situation that makes a skill fail (an object cut by the image border, a tray
+under a lid, a full tray, a pose out of the arm's reach, nothing between the fingers, a time budget
+too short) and asserts the reason, the message and what happened in the world. Several refusals
+share one pick through a ``selector`` with ``on_failure``: it moves on only on the listed reasons,
+so a skill failing for any other reason fails the run.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+
+import numpy as np
+
+import bt_manip
+from bt_manip.runner import run_task
+
+CUP = ("{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, "
+       "position_m: [%s, %s]}")
+TRAY = ("{name: tray, category: tray, shape: urdf, urdf: tray/traybox.urdf, scale: 0.5, fixed: true, "
+        "footprint_m: 0.17, position_m: [0.45, -0.28]}")
+
+PICK = """\
+- detect_object: {target: cup, output: "{cup}"}
+- plan_grasp:    {object: "{cup}", output: "{grasps}"}
+- approach:      {grasp: "{grasps}", chosen: "{grasp}"}
+"""
+
+
+def scene(write_task, *objects: str, extra: str = "") -> str:
+    body = "".join(f"  - {o}\n" for o in objects)
+    return str(write_task(f"scene: s\n{extra}objects:\n{body}", "scene.yaml"))
+
+
+def task(write_task, scene_path: str, *steps: str, extra: str = ""):
+    body = textwrap.indent("".join(textwrap.dedent(s) for s in steps), "    ")
+    return bt_manip.load_task(write_task(f"task: t\nscene: {scene_path}\n{extra}tree:\n  sequence:\n{body}"))
+
+
+def reasons(report) -> list[tuple[str, str]]:
+    return [(f["kind"], f["reason"]) for f in report["failures"]]
+
+
+def tilt_deg(obj) -> float:
+    x, y, _, _ = obj["orientation_xyzw"]
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (x * x + y * y)))))
+
+
+# -- conditions and decorators ----------------------------------------------------------------------
+def test_check_failed_and_no_value(write_task):
+    r = run_task(bt_manip.load_task(write_task("""\
+        task: t
+        tree:
+          sequence:
+            - set_value: {key: "{x}", value: 2}
+            - check: {key: "{x}", op: eq, value: 1}
+        """)))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "CHECK_FAILED"
+    assert r["failure"]["message"] == "{x} = 2 == 1: false"
+    # The branch that would have written the key did not run: nothing to compare.
+    r = run_task(bt_manip.load_task(write_task("""\
+        task: t
+        tree:
+          sequence:
+            - selector:
+                - success
+                - set_value: {key: "{x}", value: 1}
+            - check: {key: "{x}", op: eq, value: 1}
+        """)))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "NO_VALUE"
+    assert r["failure"]["kind"] == "check" and "has not been written yet" in r["failure"]["message"]
+
+
+def test_force_failure_on_the_plant(write_task):
+    s = scene(write_task, CUP % (0.5, 0.0))
+    # The child really succeeds (the gripper opens): the decorator turns that into FORCED_FAILURE.
+    r = run_task(task(write_task, s, "- force_failure: {child: {open_gripper: {width_m: 0.05}}}\n"))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "FORCED_FAILURE"
+    assert r["failure"]["kind"] == "force_failure"
+    # A failing child keeps its own reason: closing on air is NO_CONTACT.
+    r = run_task(task(write_task, s, "- force_failure: {child: {close_gripper: {max_force_n: 10}}}\n"))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "NO_CONTACT"
+
+
+# -- perception ---------------------------------------------------------------------------------------
+def test_detect_object_uncertain_when_cut_by_the_image_border(write_task):
+    # A narrow camera (20 deg) sees y within about +-0.2 m at the cups: cup_b is half out of the image.
+    s = scene(write_task, CUP.replace("cup,", "cup_a,", 1) % (0.45, 0.05),
+              CUP.replace("cup,", "cup_b,", 1) % (0.45, 0.22), extra="camera: {vertical_fov_deg: 20}\n")
+    r = run_task(task(write_task, s, """\
+        - detect_object: {target: cup_a, output: "{a}"}
+        - detect_object: {target: cup_b, output: "{b}"}
+        """))
+    assert r["exit_code"] == 1 and reasons(r) == [("detect_object", "UNCERTAIN")]
+    f = r["failure"]
+    assert f["node"] == "tree.sequence[1].detect_object"
+    assert f["message"].startswith("cup_b: position uncertainty") and "above 10.0 mm" in f["message"]
+    assert r["ticks"] == 1  # one frame each, within the tick
+
+
+# -- plan_place ---------------------------------------------------------------------------------------
+def test_plan_place_no_container_under_a_lid_and_refusals_without_a_grasp(write_task):
+    # A board over the tray hides it from the camera; the cup is only approached, never closed on.
+    s = scene(write_task, CUP % (0.5, 0.15), TRAY,
+              extra="obstacles: [{name: lid, center_m: [0.55, -0.28, 0.725], size_m: [0.6, 0.5, 0.01]}]\n")
+    r = run_task(task(write_task, s, PICK, """\
+        - selector:
+            on_failure: [SLIPPED, NO_CONTAINER]
+            children:
+              - transport:  {grasp: "{grasp}", position_m: [0.5, -0.1]}
+              - handover:   {grasp: "{grasp}", position_m: [0.5, 0.0, 0.8], pull_direction: [0, -1, 0]}
+              - plan_place: {container: tray, object: "{cup}", grasp: "{grasp}", output: "{spot}"}
+              - sequence:
+                  - close_gripper: {max_force_n: 20}
+                  - lift: {height_m: 0.05}
+        """))
+    assert r["exit_code"] == 0, r["failure"]
+    assert reasons(r) == [("transport", "SLIPPED"), ("handover", "SLIPPED"), ("plan_place", "NO_CONTAINER")]
+    msgs = [f["message"] for f in r["failures"]]
+    assert msgs[0] == msgs[1] == "nothing is held between the fingers"
+    assert msgs[2] == "container 'tray' is not in view"
+    cup = r["objects"]["cup"]  # the refusals moved nothing; the pick after them lifted the cup
+    assert np.linalg.norm(np.subtract(cup["position_m"][:2], cup["initial_position_m"][:2])) < 0.01
+    assert cup["position_m"][2] - cup["initial_position_m"][2] > 0.04
+
+
+def test_plan_place_no_place_in_a_full_tray(write_task):
+    box = ("{name: box, category: box, shape: box, size_m: [0.16, 0.12, 0.05], mass_kg: 0.3, "
+           "position_m: [0.45, -0.28]}")
+    s = scene(write_task, CUP % (0.5, 0.15), TRAY, box)
+    r = run_task(task(write_task, s, PICK,
+                      '- plan_place: {container: tray, object: "{cup}", grasp: "{grasp}", output: "{spot}"}\n'))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "NO_PLACE"
+    m = r["failure"]["message"]
+    assert m.startswith("no free spot for 'cup' (radius 0.035 m") and "in 'tray'" in m
+    # The box's points are the obstacles that fill the floor.
+    n_points = int(m.split(" points of other objects")[0].rsplit(", ", 1)[1])
+    assert n_points > 500
+
+
+# -- motion skills holding a cup ------------------------------------------------------------------
+def test_refusals_and_timeouts_while_holding_then_place(write_task):
+    """One pick, then each skill refuses for its own reason; finally the cup is put down and the arm
+    goes home."""
+    # Far out on the table: the arm has little room above the cup.
+    s = scene(write_task, CUP % (0.65, 0.2))
+    r = run_task(task(write_task, s, PICK, """\
+        - close_gripper: {max_force_n: 20}
+        - lift: {height_m: 0.05}
+        - selector:
+            on_failure: [IK_UNREACHABLE, TIMEOUT]
+            children:
+              - lift:      {height_m: 0.5}
+              - move_home: {safe_height_m: 0.6}
+              - place:     {grasp: "{grasp}", surface_z_m: 0.05}
+              - handover:  {grasp: "{grasp}", position_m: [1.1, 0.0, 0.8], pull_direction: [0, -1, 0]}
+              - move_home: {timeout_s: 0.2}
+              - place:     {grasp: "{grasp}", timeout_s: 0.3}
+              - sequence:
+                  - place: {grasp: "{grasp}"}
+                  - retreat: {distance_m: 0.1}
+                  - move_home
+        """))
+    assert r["exit_code"] == 0, r["failure"]
+    assert reasons(r) == [("lift", "IK_UNREACHABLE"), ("move_home", "IK_UNREACHABLE"), ("place", "IK_UNREACHABLE"), ("handover", "IK_UNREACHABLE"),
+                          ("move_home", "TIMEOUT"), ("place", "TIMEOUT")]
+    m = [f["message"] for f in r["failures"]]
+    assert m[0].startswith("lift top pose [") and "is out of reach" in m[0]
+    assert m[1].startswith("safe height pose [") and "is out of reach" in m[1]
+    assert m[2].startswith("lowest place pose [") and "is out of reach" in m[2]
+    assert "handover pose [1.1" in m[3] and "is out of reach" in m[3], m[3]
+    assert m[4] == "home joint move not done after 0.2 s"
+    assert m[5] == "place not done after 0.3 s (state fast)"
+    # The refusals did not drop the cup: it was carried through them and set down upright, where
+    # it was picked up.
+    cup = r["objects"]["cup"]
+    assert abs(cup["position_m"][2] - cup["initial_position_m"][2]) < 0.003
+    assert np.linalg.norm(np.subtract(cup["position_m"][:2], cup["initial_position_m"][:2])) < 0.01
+    assert tilt_deg(cup) < 3
+    assert not r["safety"]["estop"]
+
+
+def test_fallback_after_a_timeout_is_not_cancelled_by_the_finished_child(write_task):
+    """move_home TIMEOUT, then a fallback move_home: it gets home in one go.
+
+    The selector stops its failed first child again once the fallback runs; a finished skill must
+    not cancel the arm's motion then (it used to, and the fallback waited for its own timeout)."""
+    s = scene(write_task, CUP % (0.5, 0.1))
+    r = run_task(task(write_task, s, """\
+        - retreat: {distance_m: 0.1, direction: [0, 1, 0]}
+        - selector:
+            - move_home: {timeout_s: 0.2}
+            - move_home: {timeout_s: 5}
+        - move_home: {timeout_s: 0.1}
+        """))
+    assert r["exit_code"] == 0, r["failure"]
+    assert reasons(r) == [("move_home", "TIMEOUT")]
+    assert r["failures"][0]["message"] == "home joint move not done after 0.2 s"
+    # The last move_home finds the arm at the home angles already: it succeeds at once.
+    assert r["sim_time_s"] < 6
