@@ -50,28 +50,35 @@ class MoveHome(MotionSkill):
             return
         z_safe = self.plant.table_top_z + self.spec.safe_height_m
         h = self.clear_height(pos, orn, q, z_safe)
-        if h > pos[2] + 1e-3:
-            goal = np.array([pos[0], pos[1], h])
-            if self.check_reachable("safe height", goal, orn):
-                self.phases = [("rising", goal, orn, self.spec.speed_mps)]
+        if h is not None and h > pos[2] + 1e-3:
+            self.phases = [("rising", np.array([pos[0], pos[1], h]), orn, self.spec.speed_mps)]
 
-    def clear_height(self, pos: np.ndarray, orn: np.ndarray, q: np.ndarray, z_safe: float) -> float:
+    def clear_height(self, pos: np.ndarray, orn: np.ndarray, q: np.ndarray, z_safe: float) -> float | None:
         """Height (m) to rise to: the lowest of max(current, safe height) + 0, 2.5, ... 25 cm from
         which the joint move home keeps the TCP above the safe height (less ``DIP_M``), predicted
         on the arm's kinematic copy. A joint move from an arm whose elbow has drifted can swing the
         TCP well below its start (measured 11 cm from over the tray in clear_table, into a bottle
-        standing in it). When no height clears, the one whose path stays highest."""
+        standing in it). When no height clears, the one whose path stays highest.
+
+        The rise is followed up on the kinematic copy in 2.5 cm steps, each IK solve seeded with
+        the last, as the arm's tracker follows a line (a single solve from the start can miss a
+        rise the arm makes easily: measured 5 mm short over clear_table's tray). None, after
+        refusing with ``IK_UNREACHABLE``, when even the safe height is out of reach."""
         kin = self.plant.arm.kin
         z0 = max(float(pos[2]), z_safe)
         best_low, best_h = -np.inf, z0
+        qh, z = q, float(pos[2])
         for k in range(11):
             h = z0 + RISE_STEP_M * k
-            if abs(h - pos[2]) < 1e-3:
-                qh = q
-            else:
-                qh, perr, _ = kin.solve(np.array([pos[0], pos[1], h]), orn, q)
-                if perr > 2e-3:
-                    break  # higher is out of reach
+            while z < h - 1e-3:
+                z = min(h, z + RISE_STEP_M)
+                qh, perr, oerr = kin.solve(np.array([pos[0], pos[1], z]), orn, qh)
+                if perr > 2e-3 or oerr > 0.03:
+                    if k == 0:
+                        self.refuse("IK_UNREACHABLE", f"safe height pose {np.round([pos[0], pos[1], z], 3).tolist()} "
+                                    f"is out of reach (IK error {perr * 1000:.0f} mm)")
+                        return None
+                    return best_h  # higher is out of reach
             low = self.lowest_tcp_z(qh)
             if low >= z_safe - DIP_M:
                 return h
