@@ -13,6 +13,8 @@ import math
 import textwrap
 
 import numpy as np
+import py_trees
+import pybullet as p
 
 import bt_manip
 from bt_manip.runner import run_task
@@ -200,3 +202,49 @@ def test_fallback_after_a_timeout_is_not_cancelled_by_the_finished_child(write_t
     assert r["failures"][0]["message"] == "home joint move not done after 0.2 s"
     # The last move_home finds the arm at the home angles already: it succeeds at once.
     assert r["sim_time_s"] < 6
+
+
+class TableContacts:
+    """Observer: the largest normal force (N) of each robot link on the table, over the run."""
+
+    def on_start(self, run):
+        self.plant = run.plant
+        self.force_by_link: dict[int, float] = {}
+
+    def on_tick(self, run):
+        pl = self.plant
+        for pt in p.getContactPoints(bodyA=pl.robot, bodyB=pl.table, physicsClientId=pl.client):
+            self.force_by_link[pt[3]] = max(self.force_by_link.get(pt[3], 0.0), float(pt[9]))
+
+    def on_end(self, run, report):
+        self.grasp = py_trees.blackboard.Blackboard.get(f"{run.ctx.namespace}/grasp")
+
+
+def test_retreat_tracking_when_the_forearm_lands_on_the_table(write_task):
+    """A side grasp high on a tall bottle far out: the forearm hangs below the hand. Backing off
+    straight down, the forearm lands on the table while the fingers are still in the air; the
+    table holds the bottle up, so touching it is allowed, and the wrist sensor feels nothing of a
+    forearm contact: the arm simply cannot get down there."""
+    bottle = ("{name: bottle, category: bottle, shape: cylinder, radius_m: 0.03, height_m: 0.5, mass_kg: 0.4, "
+              "position_m: [0.7, 0.0]}")
+    s = scene(write_task, bottle)
+    watch = TableContacts()
+    r = run_task(task(write_task, s, """\
+        - detect_object: {target: bottle, output: "{b}"}
+        - plan_grasp:    {object: "{b}", output: "{grasps}"}
+        - approach:      {grasp: "{grasps}", chosen: "{grasp}"}
+        - retreat:       {direction: [0, 0, -1], distance_m: 0.28}
+        """), observers=[watch])
+    assert watch.grasp.kind == "side"
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "TRACKING", r["failure"]
+    assert r["failure"]["kind"] == "retreat"
+    m = r["failure"]["message"]
+    assert m.startswith("retreating: TCP did not reach the goal (error ")
+    assert float(m.split("error ")[1].split(" mm")[0]) > 10.0  # stuck well short, not a rounding miss
+    # The forearm (links 4-7, above the wrist sensor) is on the table; hand and fingers never were.
+    assert watch.force_by_link and set(watch.force_by_link) <= {4, 5, 6, 7}, watch.force_by_link
+    assert max(watch.force_by_link.values()) > 5.0
+    assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 20
+    b = r["objects"]["bottle"]  # the open fingers slid down past it: it still stands where it was
+    assert tilt_deg(b) < 3
+    assert np.linalg.norm(np.subtract(b["position_m"][:2], b["initial_position_m"][:2])) < 0.005
