@@ -490,6 +490,13 @@ class Panda:
             elif self.joint_motion is not None and self.joint_motion["state"] == "running":
                 dq_ff = self._advance_joints(self.joint_motion, dt)
         imp = self.impedance
+        if not imp.active and not (imp.x.any() or imp.v.any()):
+            # The law at rest and not driven (the common case): it would step nothing and stay
+            # disengaged, so the motors get the move's targets (what the general path below does).
+            self._imp_goal = None
+            self.q_cmd = self.q_target
+            self._apply_arm(dq_ff)
+            return
         was_engaged = imp.engaged
         imp.step(self.external_force, dt, self.speed_cap_mps)
         if imp.engaged:
