@@ -52,6 +52,12 @@ class DetectObject(Skill):
     fit is too uncertain (mostly hidden). Never RUNNING: one frame is taken and fitted within the tick.
     """
 
+    def setup(self, **kwargs) -> None:
+        super().setup(**kwargs)
+        # Import perception (and with it scipy.optimize, ~0.1 s) here, before the run, not in the
+        # first tick.
+        from ..perception import detector  # noqa: F401
+
     def poll(self) -> Status:
         from ..perception.detector import detect_all, inside
 

@@ -39,6 +39,10 @@ class PlanGrasp(Skill):
     is not force closure, or (heuristic) the object is too heavy for the grip. Never RUNNING.
     """
 
+    def setup(self, **kwargs) -> None:
+        super().setup(**kwargs)
+        from ..grasping import planners, reach  # noqa: F401  (imported before the run, not in a tick)
+
     def poll(self) -> Status:
         from ..grasping.planners import PlanParams, plan
 
