@@ -222,9 +222,13 @@ class TableContacts:
 
 def test_retreat_tracking_when_the_forearm_lands_on_the_table(write_task):
     """A side grasp high on a tall bottle far out: the forearm hangs below the hand. Backing off
-    straight down, the forearm lands on the table while the fingers are still in the air; the
-    table holds the bottle up, so touching it is allowed, and the wrist sensor feels nothing of a
-    forearm contact: the arm simply cannot get down there."""
+    straight down, the forearm lands on the table while the fingers are still in the air, and the
+    arm cannot get down there.
+
+    The safety monitor lets any link touch the surface the grasp target stands on, and the wrist
+    sensor feels nothing of a forearm contact, so nothing stops the press (measured: panda_link5 on
+    the table with up to ~450 N). If the collision rule is narrowed to the hand and fingers for
+    support surfaces, this case becomes an ESTOP and this test must change with it."""
     bottle = ("{name: bottle, category: bottle, shape: cylinder, radius_m: 0.03, height_m: 0.5, mass_kg: 0.4, "
               "position_m: [0.7, 0.0]}")
     s = scene(write_task, bottle)
@@ -248,3 +252,21 @@ def test_retreat_tracking_when_the_forearm_lands_on_the_table(write_task):
     b = r["objects"]["bottle"]  # the open fingers slid down past it: it still stands where it was
     assert tilt_deg(b) < 3
     assert np.linalg.norm(np.subtract(b["position_m"][:2], b["initial_position_m"][:2])) < 0.005
+
+
+def test_transport_slipped_when_the_cup_catches_on_an_unseen_rail(write_task):
+    """Carried low toward the robot, the cup's bottom catches on a 4 cm rail the camera does not know
+    of: it turns about the finger contacts and is pulled out of the grip, below the force limit."""
+    s = scene(write_task, CUP % (0.5, 0.1),
+              extra="obstacles: [{name: rail, center_m: [0.35, 0.1, 0.645], size_m: [0.02, 0.3, 0.04]}]\n")
+    r = run_task(task(write_task, s, PICK, """\
+        - close_gripper: {max_force_n: 20}
+        - lift: {height_m: 0.03}
+        - transport: {grasp: "{grasp}", position_m: [0.25, 0.1], carry_height_m: 0.0, hover_m: 0.0}
+        """))
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "SLIPPED", r["failure"]
+    assert r["failure"]["kind"] == "transport"
+    assert r["failure"]["message"] == "cup left the fingers during transport"
+    assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 50  # felt, but under the limit
+    cup = r["objects"]["cup"]  # left behind at the rail, far from the target
+    assert cup["position_m"][0] > 0.34 and cup["position_m"][0] - 0.25 > 0.08

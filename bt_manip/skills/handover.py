@@ -91,7 +91,8 @@ class Handover(Skill):
     SUCCESS when the object has left the fingers after a pull and the arm has backed off; FAILURE
     with ``HANDOVER_TIMEOUT`` when nobody pulls within ``timeout_s`` (the object stays in the hand),
     ``SLIPPED`` when it leaves the fingers before the pull, ``IK_UNREACHABLE`` when the handover pose
-    is out of reach, ``TRACKING`` when the arm cannot follow; RUNNING while carrying, waiting,
+    is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` when the fingers still
+    touch the object 3 s after letting go; RUNNING while carrying, waiting,
     releasing and backing off.
     """
 
