@@ -57,6 +57,10 @@ class WristSensor:
     def __init__(self, arm: Panda, window: int = 5, noise_n: float = 0.0, rng: np.random.Generator | None = None):
         self.arm = arm
         self.buf: deque[np.ndarray] = deque(maxlen=window)
+        # The same readings as ``buf``, one column each, for the per-step median once it is full
+        # (the median does not depend on the order of the readings).
+        self._ring = np.zeros((6, window))
+        self._count = 0
         self.tare = np.zeros(6)
         self.raw = np.zeros(6)
         self.filtered = np.zeros(6)
@@ -74,7 +78,15 @@ class WristSensor:
             n[3:] *= 0.1
             self.raw = self.raw + n
         self.buf.append(self.raw)
-        self.filtered = median_rows(self.buf)
+        w = self.buf.maxlen
+        self._ring[:, self._count % w] = self.raw
+        self._count += 1
+        if self._count >= w:  # median_rows(self.buf)'s values, from the ring (a fifth of the cost)
+            s = np.sort(self._ring, axis=1)
+            h = w // 2
+            self.filtered = s[:, h] if w % 2 else (s[:, h - 1] + s[:, h]) / 2
+        else:
+            self.filtered = median_rows(self.buf)
 
     def set_tare(self) -> None:
         """Take the current filtered reading as zero (hand weight, and a held object's weight)."""
@@ -282,14 +294,19 @@ class Plant:
             out.append({pt[2] for pt in pts if pt[2] != self.robot})
         return out[0], out[1]
 
-    def grasped_body(self) -> int | None:
+    def grasped_body(self, robot_contacts=None) -> int | None:
         """A body squeezed between both fingers, if any.
 
         Both fingers must touch it with contact normals along the closing axis, opposed: open
         fingertips that both land on top of a bar are touching it, not holding it.
+        ``robot_contacts``: ``getContactPoints(bodyA=robot)`` of this step, if the caller has it
+        (the fingers' contacts are then taken from it, in the order pybullet's link filter gives).
         """
         c = self.client
-        pts = [p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c) for link in FINGER_JOINTS]
+        if robot_contacts is not None:
+            pts = [[pt for pt in robot_contacts if pt[3] == link] for link in FINGER_JOINTS]
+        else:
+            pts = [p.getContactPoints(bodyA=self.robot, linkIndexA=link, physicsClientId=c) for link in FINGER_JOINTS]
         if not (pts[0] and pts[1]):
             return None  # (runs at every physics step; mostly no finger touches anything)
         y = quat_to_matrix(p.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[5])[:, 1]
