@@ -15,6 +15,9 @@ class MotionSkill(Skill):
     react at the end of each phase in :meth:`on_phase_done`.
     """
 
+    #: Position tolerance (m) of a phase by label where it is not the arm's 2 mm (a via point).
+    phase_tol_m: dict[str, float] = {}
+
     def start(self) -> None:
         self.phases: list[tuple[str, np.ndarray, np.ndarray, float]] = []
         self.phase = -1
@@ -48,7 +51,7 @@ class MotionSkill(Skill):
         self.phase += 1
         if self.phase < len(self.phases):
             label, pos, orn, speed = self.phases[self.phase]
-            self.motion = self.plant.arm.move_to(pos, orn, speed)
+            self.motion = self.plant.arm.move_to(pos, orn, speed, pos_tol_m=self.phase_tol_m.get(label, 0.002))
         else:
             self.motion = None
 

@@ -14,6 +14,9 @@ from .motion import MotionSkill
 DIP_M = 0.02
 #: Steps (m) in which move_home rises higher when the joint move from lower would dip.
 RISE_STEP_M = 0.025
+#: The rise is a via point on the way home: it needs clearance, not millimetres. Its position
+#: tolerance (m); near a wrist limit the arm may get no closer than 2-5 mm to a pose straight up.
+RISE_TOL_M = 0.01
 
 
 class MoveHomeSpec(NodeSpec):
@@ -40,6 +43,8 @@ class MoveHome(MotionSkill):
     when the rise is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` when the
     joint move does not finish in ``timeout_s``; RUNNING while moving.
     """
+
+    phase_tol_m = {"rising": RISE_TOL_M}
 
     def plan(self) -> None:
         arm = self.plant.arm
@@ -73,10 +78,10 @@ class MoveHome(MotionSkill):
             while z < h - 1e-3:
                 z = min(h, z + RISE_STEP_M)
                 qh, perr, oerr = kin.solve(np.array([pos[0], pos[1], z]), orn, qh)
-                if perr > 2e-3 or oerr > 0.03:
+                if perr > RISE_TOL_M or oerr > 0.05:
                     if k == 0:
                         self.refuse("IK_UNREACHABLE", f"safe height pose {np.round([pos[0], pos[1], z], 3).tolist()} "
-                                    f"is out of reach (IK error {perr * 1000:.0f} mm)")
+                                    f"is out of reach (IK error {perr * 1000:.0f} mm, {oerr:.2f} rad)")
                         return None
                     return best_h  # higher is out of reach
             low = self.lowest_tcp_z(qh)
