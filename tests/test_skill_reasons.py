@@ -220,15 +220,14 @@ class TableContacts:
         self.grasp = py_trees.blackboard.Blackboard.get(f"{run.ctx.namespace}/grasp")
 
 
-def test_retreat_tracking_when_the_forearm_lands_on_the_table(write_task):
+def test_forearm_landing_on_the_table_is_a_collision_estop(write_task):
     """A side grasp high on a tall bottle far out: the forearm hangs below the hand. Backing off
-    straight down, the forearm lands on the table while the fingers are still in the air, and the
-    arm cannot get down there.
+    straight down, the forearm lands on the table while the fingers are still in the air.
 
-    The safety monitor lets any link touch the surface the grasp target stands on, and the wrist
-    sensor feels nothing of a forearm contact, so nothing stops the press (measured: panda_link5 on
-    the table with up to ~450 N). If the collision rule is narrowed to the hand and fingers for
-    support surfaces, this case becomes an ESTOP and this test must change with it."""
+    Only the hand and fingers may touch the surface a grasp target stands on: the wrist sensor
+    feels nothing of a forearm contact, and before this rule the arm pressed panda_link5 on the
+    table with up to ~450 N (the retreat then failed with TRACKING, no stop). Now the first touch
+    latches a collision stop naming the link and the table."""
     bottle = ("{name: bottle, category: bottle, shape: cylinder, radius_m: 0.03, height_m: 0.5, mass_kg: 0.4, "
               "position_m: [0.7, 0.0]}")
     s = scene(write_task, bottle)
@@ -240,16 +239,17 @@ def test_retreat_tracking_when_the_forearm_lands_on_the_table(write_task):
         - retreat:       {direction: [0, 0, -1], distance_m: 0.28}
         """), observers=[watch])
     assert watch.grasp.kind == "side"
-    assert r["exit_code"] == 1 and r["failure"]["reason"] == "TRACKING", r["failure"]
+    assert r["exit_code"] == 3 and r["failure"]["reason"] == "ESTOP", r["failure"]
     assert r["failure"]["kind"] == "retreat"
-    m = r["failure"]["message"]
-    assert m.startswith("retreating: TCP did not reach the goal (error ")
-    assert float(m.split("error ")[1].split(" mm")[0]) > 10.0  # stuck well short, not a rounding miss
-    # The forearm (links 4-7, above the wrist sensor) is on the table; hand and fingers never were.
+    assert r["safety"]["estop"] is True
+    (ev,) = [e for e in r["safety"]["events"] if e["kind"] == "estop"]
+    assert ev["cause"] == "collision"
+    assert ev["detail"].startswith(("panda_link4 ", "panda_link5 ", "panda_link6 ", "panda_link7 "))
+    assert "touched table" in ev["detail"]
+    # Stopped at the first touch: the table never carried a real press.
     assert watch.force_by_link and set(watch.force_by_link) <= {4, 5, 6, 7}, watch.force_by_link
-    assert max(watch.force_by_link.values()) > 5.0
-    assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 20
-    b = r["objects"]["bottle"]  # the open fingers slid down past it: it still stands where it was
+    assert max(watch.force_by_link.values()) < 100.0
+    b = r["objects"]["bottle"]  # the open fingers never pushed it
     assert tilt_deg(b) < 3
     assert np.linalg.norm(np.subtract(b["position_m"][:2], b["initial_position_m"][:2])) < 0.005
 

@@ -506,17 +506,20 @@ class SafetyMonitor:
             return False
         return speed < HOLD_STILL_MPS or self.plant.arm.impedance.active
 
-    def _allowed_contacts(self, plant: "Plant", held: int | None) -> set[int]:
+    def _allowed_contacts(self, plant: "Plant", held: int | None) -> tuple[set[int], set[int]]:
+        """(objects any link may touch: the grasp targets and the held object; surfaces they rest
+        on, which only the hand and fingers may touch: a forearm on the table is a collision,
+        though the wrist sensor feels nothing of it)."""
         objs = set(self.grasp_targets)
         if held is not None:
             objs.add(held)
-        allowed = set(objs)
+        surfaces = set()
         humans = set(plant.human_body_ids)
         for b in objs:
             for pt in p.getContactPoints(bodyA=b, physicsClientId=plant.client):
-                if pt[2] != plant.robot and pt[2] not in humans:
-                    allowed.add(pt[2])  # the surface it rests on
-        return allowed
+                if pt[2] != plant.robot and pt[2] not in humans and pt[2] not in objs:
+                    surfaces.add(pt[2])  # the surface it rests on
+        return objs, surfaces
 
     def _collision_rules(self, plant: "Plant", held: int | None, exempt: bool, pts=None) -> None:
         if pts is None:
@@ -530,9 +533,9 @@ class SafetyMonitor:
             if body == plant.robot or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
                 continue
             if allowed is None:
-                allowed = self._allowed_contacts(plant, held)
+                allowed, surfaces = self._allowed_contacts(plant, held)
                 humans = set(plant.human_body_ids)
-            if body in allowed:
+            if body in allowed or (body in surfaces and pt[3] in SENSED_LINKS):
                 continue
             if exempt and body in humans and pt[3] in SENSED_LINKS:
                 continue  # a handover: the person's hand on the hand, where the wrist senses force
