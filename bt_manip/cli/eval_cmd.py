@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import signal
 import sys
+import threading
 
 from ..errors import TaskError
 from ..eval import BACKENDS, RECORD_MODES, evaluate
@@ -43,7 +45,15 @@ def add_parser(sub, name):
     return p
 
 
+def _terminated(signum, frame) -> None:
+    # SIGTERM ends the evaluation as Ctrl-C does: the worker processes are killed on the way out
+    # (by default SIGTERM would end this process alone and leave them finishing their episodes).
+    raise SystemExit(128 + signum)
+
+
 def main(args) -> int:
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminated)
     report = evaluate(
         args.task, args.episodes, seed=args.seed, workers=args.workers, scene=args.scene,
         backend=args.backend, address=args.address, record=args.record, record_dir=args.record_dir,
