@@ -44,6 +44,8 @@ ROBOT_MAX_TCP_SPEED_MPS = 1.0
 #: 0.25 m/s the hand turns at no more than 1 rad/s.
 RAD_AS_M = 0.25
 JOINT_MARGIN_RAD = 0.01
+#: Fraction of the way to the home posture, in the null space, per step of a moving path.
+POSTURE_GAIN = 0.005
 #: Deceleration of a move when the speed cap drops (m/s^2 at the TCP). Measured stopping on the
 #: plant (``bench/bench_safety.py``): from 0.25 m/s in 0.12 s over 14 mm, from 0.5 m/s in 0.25 s.
 STOP_DECEL_MPS2 = 2.0
@@ -526,7 +528,7 @@ class Panda:
             # Re-solving IK for a pose that has not moved lets the elbow creep in the null space
             # (measured 3.5 mm/s during a long pause), so a paused move keeps its joint targets.
             allowed = min(self.speed_cap_mps, max(SWEEP_FACTOR * m.v, SWEEP_FLOOR_MPS))
-            self.q_target = self._limit_sweep(q_prev, self._ik(pos, orn), allowed, dt)
+            self.q_target = self._limit_sweep(q_prev, self._posture(self._ik(pos, orn)), allowed, dt)
             m.ik_done = True
         dq_ff = (self.q_target - q_prev) / dt
         if m.at_end and not self.paused:
@@ -619,6 +621,20 @@ class Panda:
             maxNumIterations=5, residualThreshold=1e-5, physicsClientId=self.client,
         )
         return np.array(sol[:7]).clip(self.lower, self.upper)  # np.clip's ufunc, without its wrapper
+
+    def _posture(self, q: np.ndarray) -> np.ndarray:
+        """Pull ``q`` a little toward the home posture in the null space of the TCP Jacobian.
+
+        Per-step IK from the current state leaves the Panda's redundant elbow wherever earlier
+        moves pushed it; over a task it drifts (measured: joint 1 at 1.6 rad with the TCP at home,
+        a forearm low enough to hit a bottle standing in the tray). The pull does not move the TCP
+        (to first order) and acts only while a move advances."""
+        fingers = [s[0] for s in p.getJointStates(self.body, FINGER_JOINTS, physicsClientId=self.client)]
+        lin, ang = p.calculateJacobian(self.body, TCP_LINK, [0.0, 0.0, 0.0], q.tolist() + fingers,
+                                       [0.0] * 9, [0.0] * 9, physicsClientId=self.client)
+        J = np.vstack([np.asarray(lin)[:, :7], np.asarray(ang)[:, :7]])
+        null = np.eye(7) - np.linalg.pinv(J) @ J
+        return (q + null @ (POSTURE_GAIN * (np.asarray(Q_HOME) - q))).clip(self.lower, self.upper)
 
     def _apply_arm(self, dq_ff: np.ndarray) -> None:
         p.setJointMotorControlArray(
