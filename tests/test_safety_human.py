@@ -36,19 +36,20 @@ humans:
 """
 
 
-def _approach(d, duration_s: float):
+def _approach(d, duration_s: float, safety: str = "{max_force_n: 40}"):
     """pick_cup inside a timeout of ``duration_s`` in the human approach scene (the person stops it)."""
     task = d / "t.yaml"
     task.write_text(textwrap.dedent("""\
         task: pick_cup_timed
         scene: {SIM}/table_cup.yaml
-        safety: {max_force_n: 40}
+        safety: {safety}
         tree:
           timeout:
             duration_s: {duration_s}
             child:
               sequence:
-        """).replace("{SIM}", str(SIM)).replace("{duration_s}", repr(duration_s)) + indent(PICK, 16)
+        """).replace("{SIM}", str(SIM)).replace("{duration_s}", repr(duration_s)).replace("{safety}", safety)
+        + indent(PICK, 16)
         + "success:\n  - object_lifted: {object: cup, min_height_m: 0.10}\n")
     probe = StepProbe()
     trace = d / "trace.jsonl"
@@ -102,6 +103,28 @@ def test_speed_limit_holds_on_every_tick_and_every_step(approach_run):
     # Once the person has walked away (beyond 2 m), full speed is allowed again.
     assert trace[-1]["human_distance_m"] is None or trace[-1]["human_distance_m"] >= 2.0
     assert trace[-1]["speed_limit_mps"] == 1.0
+
+
+def test_iso_ts_15066_mode_holds_its_stricter_limit_in_the_plant(approach_run, tmp_path):
+    """The same episode with ``separation: iso_ts_15066``: the limit on every tick is the ISO/TS
+    15066 one (never above the linear law at the same distance, strictly below it near the stop
+    distance), it holds on every tick and step, and the task still succeeds after the person
+    leaves."""
+    linear_report, linear_trace, _ = approach_run
+    report, trace, probe = _approach(tmp_path, 60.0, "{max_force_n: 40, separation: iso_ts_15066}")
+    assert report["exit_code"] == 0, report["failure"]
+    from bt_manip.safety.limits import SafetySpec
+    from bt_manip.safety.monitor import SafetyMonitor
+
+    lin = SafetyMonitor(SafetySpec(max_force_n=40))
+    near = [r for r in trace if r["human_distance_m"] is not None and r["speed_limit_mps"] < 1.0]
+    assert near
+    # (the trace rounds to 5 decimals)
+    assert all(r["speed_limit_mps"] <= lin.linear_speed_limit(r["human_distance_m"]) + 1e-4 for r in near)
+    assert any(r["speed_limit_mps"] < lin.linear_speed_limit(r["human_distance_m"]) - 0.01 for r in near)
+    assert all(r["tcp_speed_mps"] <= r["speed_limit_mps"] + TOL for r in trace)
+    assert report["safety"]["speed_violation_steps"] == 0 and report["safety"]["link_speed_violation_steps"] == 0
+    assert report["safety"]["protective_stop_time_s"] >= linear_report["safety"]["protective_stop_time_s"]
 
 
 def test_trace_lines_have_the_documented_fields(approach_run):
