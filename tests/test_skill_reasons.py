@@ -270,3 +270,67 @@ def test_transport_slipped_when_the_cup_catches_on_an_unseen_rail(write_task):
     assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 50  # felt, but under the limit
     cup = r["objects"]["cup"]  # left behind at the rail, far from the target
     assert cup["position_m"][0] > 0.34 and cup["position_m"][0] - 0.25 > 0.08
+
+
+class _GraspAndWrist:
+    """Observer: writes a hand-made top grasp to ``{grasp}`` before the first tick; at the end,
+    records the arm's joint angles and the torque of the wrist joint (panda_joint6)."""
+
+    def __init__(self, grasp):
+        self.grasp = grasp
+
+    def on_start(self, run):
+        self.plant = run.plant
+        py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/grasp", self.grasp)
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        pl = self.plant
+        self.q = pl.arm.q()
+        self.wrist_torque_nm = p.getJointState(pl.arm.body, 5, physicsClientId=pl.client)[3]
+
+
+def test_move_home_tracking_when_an_off_centre_load_overloads_the_wrist(write_task):
+    """An 11 kg bar (4 x 20 x 10 cm, rubbery) gripped across its narrow side, 2 cm off its centre
+    along its length. At the grasp the offset points sideways (+y) and loads panda_joint5; the
+    joint move home turns the hand a quarter turn, and the offset then lies along the lever of
+    panda_joint6: the gravity torque needed there (~13 Nm) is more than its 12 Nm motor gives. The
+    wrist sags, slowly (no force limit is touched), and the arm never settles at the home angles.
+    The same bar gripped at its centre goes home."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.plant.panda import MAX_TORQUE_NM, Q_HOME
+    from bt_manip.skills.types import Grasp
+
+    # top_down_quat(0): fingers close along world x, the TCP's x axis is world +y.
+    grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(0.0)), 0.04, (0, 0, -1.0), 1.0, "top", "bar")
+    steps = """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 40}
+        - lift:          {height_m: 0.25, speed_mps: 0.03}
+        - move_home:     {speed_mps: 0.05}
+        """
+    runs = {}
+    for label, y in (("off centre", 0.02), ("centred", 0.0)):
+        bar = ("{name: bar, category: box, shape: box, size_m: [0.04, 0.2, 0.1], mass_kg: 11, friction: 3.0, "
+               f"position_m: [0.33, {y}]}}")
+        watch = _GraspAndWrist(grasp)
+        r = run_task(task(write_task, scene(write_task, bar), steps, extra="blackboard: {grasp: null}\n"),
+                     observers=[watch])
+        runs[label] = (r, watch)
+    r, watch = runs["off centre"]
+    assert r["exit_code"] == 1 and reasons(r) == [("move_home", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].move_home"
+    assert r["failure"]["message"] == "the arm did not settle at the home joint angles"
+    err = np.abs(watch.q - np.array(Q_HOME))
+    assert int(np.argmax(err)) == 5 and err[5] > 0.02, err  # the wrist joint, sagged
+    assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1  # at its torque limit
+    # Still held, high above the table, and no safety rule was touched.
+    bar = r["objects"]["bar"]
+    assert bar["position_m"][2] - bar["initial_position_m"][2] > 0.3
+    assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 20
+    r, watch = runs["centred"]
+    assert r["exit_code"] == 0, r["failure"]
+    assert float(np.max(np.abs(watch.q - np.array(Q_HOME)))) < 0.01
+    assert abs(watch.wrist_torque_nm) < MAX_TORQUE_NM[5] - 0.5
