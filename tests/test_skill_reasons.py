@@ -274,7 +274,7 @@ def test_transport_slipped_when_the_cup_catches_on_an_unseen_rail(write_task):
 
 class _GraspAndWrist:
     """Observer: writes a hand-made top grasp to ``{grasp}`` before the first tick; at the end,
-    records the arm's joint angles and the torque of the wrist joint (panda_joint6)."""
+    records the arm's joint angles, the TCP position and the torque of the wrist joint (panda_joint6)."""
 
     def __init__(self, grasp):
         self.grasp = grasp
@@ -289,7 +289,31 @@ class _GraspAndWrist:
     def on_end(self, run, report):
         pl = self.plant
         self.q = pl.arm.q()
+        self.tcp = pl.arm.tcp_pose()[0]
         self.wrist_torque_nm = p.getJointState(pl.arm.body, 5, physicsClientId=pl.client)[3]
+
+
+#: An 11 kg bar (4 x 20 x 10 cm, rubbery), lying along y; gripped across its narrow side with a
+#: top grasp at (0.33, 0), its centre ``y`` m further along its length.
+BAR = ("{name: bar, category: box, shape: box, size_m: [0.04, 0.2, 0.1], mass_kg: 11, friction: 3.0, "
+       "position_m: [0.33, %s]}")
+BAR_PICK = """\
+- approach:      {grasp: "{grasp}", standoff_m: 0.08}
+- close_gripper: {max_force_n: 40}
+"""
+
+
+def run_bar(write_task, y: float, *steps: str):
+    """Pick the bar with the grasp 2 cm off its centre (``y`` = 0.02) or at it (0); returns (report, watch)."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.skills.types import Grasp
+
+    # top_down_quat(0): fingers close along world x, the TCP's x axis is world +y.
+    grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(0.0)), 0.04, (0, 0, -1.0), 1.0, "top", "bar")
+    watch = _GraspAndWrist(grasp)
+    r = run_task(task(write_task, scene(write_task, BAR % y), BAR_PICK, *steps, extra="blackboard: {grasp: null}\n"),
+                 observers=[watch])
+    return r, watch
 
 
 def test_move_home_tracking_when_an_off_centre_load_overloads_the_wrist(write_task):
@@ -299,26 +323,13 @@ def test_move_home_tracking_when_an_off_centre_load_overloads_the_wrist(write_ta
     panda_joint6: the gravity torque needed there (~13 Nm) is more than its 12 Nm motor gives. The
     wrist sags, slowly (no force limit is touched), and the arm never settles at the home angles.
     The same bar gripped at its centre goes home."""
-    from bt_manip.plant.geometry import top_down_quat
     from bt_manip.plant.panda import MAX_TORQUE_NM, Q_HOME
-    from bt_manip.skills.types import Grasp
 
-    # top_down_quat(0): fingers close along world x, the TCP's x axis is world +y.
-    grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(0.0)), 0.04, (0, 0, -1.0), 1.0, "top", "bar")
     steps = """\
-        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
-        - close_gripper: {max_force_n: 40}
-        - lift:          {height_m: 0.25, speed_mps: 0.03}
-        - move_home:     {speed_mps: 0.05}
+        - lift:      {height_m: 0.25, speed_mps: 0.03}
+        - move_home: {speed_mps: 0.05}
         """
-    runs = {}
-    for label, y in (("off centre", 0.02), ("centred", 0.0)):
-        bar = ("{name: bar, category: box, shape: box, size_m: [0.04, 0.2, 0.1], mass_kg: 11, friction: 3.0, "
-               f"position_m: [0.33, {y}]}}")
-        watch = _GraspAndWrist(grasp)
-        r = run_task(task(write_task, scene(write_task, bar), steps, extra="blackboard: {grasp: null}\n"),
-                     observers=[watch])
-        runs[label] = (r, watch)
+    runs = {label: run_bar(write_task, y, steps) for label, y in (("off centre", 0.02), ("centred", 0.0))}
     r, watch = runs["off centre"]
     assert r["exit_code"] == 1 and reasons(r) == [("move_home", "TRACKING")], r["failure"]
     assert r["failure"]["node"] == "tree.sequence[3].move_home"
@@ -334,3 +345,36 @@ def test_move_home_tracking_when_an_off_centre_load_overloads_the_wrist(write_ta
     assert r["exit_code"] == 0, r["failure"]
     assert float(np.max(np.abs(watch.q - np.array(Q_HOME)))) < 0.01
     assert abs(watch.wrist_torque_nm) < MAX_TORQUE_NM[5] - 0.5
+
+
+def test_handover_tracking_when_turning_to_the_pull_overloads_the_wrist(write_task):
+    """The bar of the move_home test, held 2 cm off its centre, offered to a person who will pull
+    along +x: the hand turns a quarter turn on the way, which brings the offset onto the lever of
+    panda_joint6, past its 12 Nm. Per-step IK makes up for the sagging wrist with the other joints
+    as long as it can; the arm drifts and ends short of the handover pose, with no force event.
+    Gripped at its centre, the same bar gets there and is held out (nobody pulls: HANDOVER_TIMEOUT)."""
+    from bt_manip.plant.panda import MAX_TORQUE_NM
+
+    steps = """\
+        - lift:     {height_m: 0.1, speed_mps: 0.03}
+        - handover: {grasp: "{grasp}", position_m: [0.45, 0.0, 0.9], pull_direction: [1, 0, 0], speed_mps: 0.05,
+                     timeout_s: 0.5}
+        """
+    runs = {label: run_bar(write_task, y, steps) for label, y in (("off centre", 0.02), ("centred", 0.0))}
+    r, watch = runs["off centre"]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].handover"
+    m = r["failure"]["message"]
+    assert m.startswith("TCP did not reach the handover pose (error ") and m.endswith(" mm)"), m
+    err_mm = float(m.split("(error ")[1].split(" mm")[0])
+    assert err_mm > 2.0  # the arm's position tolerance
+    assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1  # the wrist at its torque limit
+    bar = r["objects"]["bar"]  # still held, never let go
+    assert bar["position_m"][2] - bar["initial_position_m"][2] > 0.2
+    assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 20
+    r2, watch2 = runs["centred"]
+    assert r2["exit_code"] == 1 and reasons(r2) == [("handover", "HANDOVER_TIMEOUT")], r2["failure"]
+    assert r2["failure"]["message"].startswith("nobody pulled within 0.5 s")
+    assert abs(watch2.wrist_torque_nm) < MAX_TORQUE_NM[5] - 0.5
+    # The centred bar's TCP is at the handover pose; the off-centre one stopped short of it.
+    assert np.linalg.norm(watch.tcp - watch2.tcp) > 0.002
