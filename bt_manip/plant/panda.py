@@ -35,6 +35,7 @@ SWEEP_LINKS = [3, 4, 5, 6, 8, 11]
 HAND_LINK = 8
 #: A comfortable "ready" configuration with the gripper pointing down, in front of the base.
 Q_HOME = (0.0, -0.30, 0.0, -2.20, 0.0, 1.90, 0.785)
+_Q_HOME_ARRAY = np.array(Q_HOME)
 MAX_TORQUE_NM = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
 MAX_JOINT_SPEED_RADPS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 FINGER_MAX_M = 0.04  # per finger; 80 mm stroke
@@ -632,9 +633,15 @@ class Panda:
         fingers = [s[0] for s in p.getJointStates(self.body, FINGER_JOINTS, physicsClientId=self.client)]
         lin, ang = p.calculateJacobian(self.body, TCP_LINK, [0.0, 0.0, 0.0], q.tolist() + fingers,
                                        [0.0] * 9, [0.0] * 9, physicsClientId=self.client)
-        J = np.vstack([np.asarray(lin)[:, :7], np.asarray(ang)[:, :7]])
-        null = np.eye(7) - np.linalg.pinv(J) @ J
-        return (q + null @ (POSTURE_GAIN * (np.asarray(Q_HOME) - q))).clip(self.lower, self.upper)
+        J = np.array(lin + ang)[:, :7]
+        v = POSTURE_GAIN * (_Q_HOME_ARRAY - q)
+        # The null-space projection (I - J+ J) v as v - J^T (J J^T)^-1 J v: the same vector, a 6x6
+        # solve instead of an SVD (a quarter of the cost); the SVD only at a singular J.
+        try:
+            dq = v - J.T @ np.linalg.solve(J @ J.T, J @ v)
+        except np.linalg.LinAlgError:
+            dq = v - np.linalg.pinv(J) @ (J @ v)
+        return (q + dq).clip(self.lower, self.upper)
 
     def _apply_arm(self, dq_ff: np.ndarray) -> None:
         p.setJointMotorControlArray(
