@@ -88,6 +88,17 @@ def clears_support(c: Candidate, est: ObjectEstimate, p: PlanParams) -> bool:
     return low >= est.support_z_m + p.table_margin_m
 
 
+def admissible(c: Candidate, est: ObjectEstimate, p: PlanParams, stats: dict) -> bool:
+    """Fits the stroke and keeps the fingertips out of the support; counts a refusal in ``stats``."""
+    if not fits(c, p):
+        stats["too_wide"] += 1
+        return False
+    if not clears_support(c, est, p):
+        stats["into_support"] += 1
+        return False
+    return True
+
+
 def collides(c: Candidate, p: PlanParams, obstacles: np.ndarray) -> int:
     """Obstacle points inside the hand at the grasp or along the straight line in."""
     if len(obstacles) == 0:
@@ -153,11 +164,7 @@ def plan_force_closure(est: ObjectEstimate, p: PlanParams, base_xy, obstacles: n
     scored = []
     qualities: dict = {}
     for c in cands:
-        if not fits(c, p):
-            stats["too_wide"] += 1
-            continue
-        if not clears_support(c, est, p):
-            stats["into_support"] += 1
+        if not admissible(c, est, p, stats):
             continue
         if collides(c, p, obstacles):
             stats["collide"] += 1
@@ -217,11 +224,7 @@ def plan_heuristic(est: ObjectEstimate, p: PlanParams, base_xy, obstacles=None, 
     for c in cands:
         if np.linalg.norm(c.pos[:2] - c0[:2]) > 1e-6 and c.kind != "handle":
             continue  # the object's centre only
-        if not fits(c, p):
-            stats["too_wide"] += 1
-            continue
-        if not clears_support(c, est, p):
-            stats["into_support"] += 1
+        if not admissible(c, est, p, stats):
             continue
         # One grasp per dimension: the closing direction most across the radial line.
         key = (c.kind, round(c.width_m, 4))
