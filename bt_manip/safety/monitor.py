@@ -6,8 +6,9 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    external force on the hand. Above ``max_force_n`` the arm's impedance law takes over and the arm
    yields along the force (and the move it was making pauses); above 1.5 x ``max_force_n`` (never
    above 150 N) a latched emergency stop. Yielding stays in force during an emergency stop.
-2. **Collision.** Contact of any robot link with anything but the grasp target, the held object and
-   the surface either rests on: a latched emergency stop naming the link, the body and the force.
+2. **Collision.** Contact of any robot link with anything but the grasp target and the held object,
+   or of a link other than the hand and fingers with the surface either rests on: a latched
+   emergency stop naming the link, the body and the force.
 3. **Speed & separation.** ``d`` is the distance from the nearest part of any person to the nearest
    part of the robot or what it carries. The TCP speed limit is the robot's limit for d >= 2.0 m,
    min(0.25, 0.5 (d - 0.3) / 1.7) m/s from 2.0 m down to 0.3 m, and 0 (a protective stop that
