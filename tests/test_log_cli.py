@@ -91,13 +91,19 @@ def test_signals_wait_until_a_record_is_written():
     from bt_manip.log.signals import deferred_signals
 
     done = []
-    with pytest.raises(KeyboardInterrupt):
-        with deferred_signals():
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.05)
-            done.append("rest of the block ran")
-    assert done == ["rest of the block ran"]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # A shell without job control starts background jobs with SIGINT ignored (`make test &` in a
+    # script): install Python's own handler for this test, as an interactive run has it.
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with deferred_signals():
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                done.append("rest of the block ran")
+        assert done == ["rest of the block ran"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 PLUGIN = '''\
