@@ -38,28 +38,75 @@ class PlaceSpec(NodeSpec):
         return self
 
 
-class ContactWatch:
-    """Step hook: stops the descent at the first physics step whose upward wrist force rose by
-    more than ``threshold_n`` over the baseline; the arm is sent back to where it measures it is,
-    so the position controller does not keep pressing towards the lagging command."""
+#: Mass (kg) below the wrist sensor: panda_hand 0.81 kg and two 0.1 kg fingers (panda.urdf).
+HAND_MASS_KG = 1.01
+#: Time (s) the commanded speed must stay constant before the contact baseline is taken: the
+#: servo's transient after a speed change (measured: the wrist force settles within 0.04 s).
+STEADY_S = 0.05
 
-    def __init__(self, plant, threshold_n: float, backoff_m: float = 0.001):
+
+class ContactWatch:
+    """Step hook: stops the descent at the second physics step in a row whose upward wrist force
+    rose by more than ``threshold_n`` over the baseline; the arm is sent back to where it measures
+    it is, so the position controller does not keep pressing towards the lagging command.
+
+    The force is the sensor's reading of each step (tared), not the running median the safety
+    monitor uses: that lags two steps, and a stiffly held heavy box was pressed into the table with
+    70-100 N before the median showed the touch; the safety layer then yielded and lifted it 4-5 mm
+    off again before the release (2.5 and 2.6 kg boxes). Two steps in a row reject a
+    single-sample spike.
+
+    Accelerating the load takes a force too: starting the descent at 0.5 m/s^2 lowers the upward
+    force by (load + hand) x a, and the servo overshoots the commanded acceleration (measured: the
+    TCP at 0.7 m/s^2); the stop at the end of the fast phase still rings when the slow move starts.
+    So the baseline is the force measured once the commanded speed has been constant for
+    :data:`STEADY_S`, taken again after every change of speed (the start, a protective stop and its
+    resume); while the speed changes, and until the new baseline, a rise counts only beyond
+    ``threshold_n`` plus twice the inertial force of the commanded acceleration (measured with a
+    3 kg box: 2.9 N against 6.0 N; at constant speed within 0.5 N of the baseline)."""
+
+    def __init__(self, plant, threshold_n: float, motion, load_kg: float, backoff_m: float = 0.001):
         self.plant = plant
         self.threshold_n = threshold_n
+        self.motion = motion
         self.backoff_m = backoff_m
-        self.base = plant.wrist.external.copy()
+        self.allowance_n = 2.0 * (max(0.0, load_kg) + HAND_MASS_KG) * motion.accel_mps2
+        self.base = self._reading(plant)
+        self.armed = False
+        self.t_armed: float | None = None
+        self._v = motion.v
+        self._steady_since: float | None = None
         self.t_contact: float | None = None
         self.rise_n = 0.0
         self.peak_n = 0.0
         self.over = 0
 
+    @staticmethod
+    def _reading(plant) -> np.ndarray:
+        w = plant.wrist
+        return -(w.raw[:3] - w.tare[:3])
+
     def __call__(self, plant) -> None:
-        rise = float(plant.wrist.external[2] - self.base[2])
+        if self.t_contact is None:
+            v = self.motion.v
+            if abs(v - self._v) > 1e-9:
+                self._steady_since = None
+                self.armed = False
+            elif self._steady_since is None:
+                self._steady_since = plant.sim_time
+            elif not self.armed and plant.sim_time - self._steady_since >= STEADY_S - 1e-9:
+                self.base = self._reading(plant)
+                self.armed = True
+                self.t_armed = plant.sim_time
+                self.over = 0
+            self._v = v
+        rise = float(self._reading(plant)[2] - self.base[2])
         self.rise_n = rise
         if self.t_contact is not None:
             self.peak_n = max(self.peak_n, rise)
             return
-        self.over = self.over + 1 if rise > self.threshold_n else 0
+        limit = self.threshold_n if self.armed else self.threshold_n + self.allowance_n
+        self.over = self.over + 1 if rise > limit else 0
         if self.over >= 2:  # two physics steps in a row: not a single-sample spike
             self.t_contact = plant.sim_time
             self.peak_n = rise
@@ -162,9 +209,10 @@ class Place(Skill):
                     self.state = "slow"
                     if self.spec.soft_grip:
                         self._soften()
-                    self.watch = w = ContactWatch(self.plant, self.spec.contact_force_n)
-                    self.plant.step_hooks.append(w)
                     self.motion = arm.move_to(self.lowest, self.orn, self.spec.contact_speed_mps)
+                    load_kg = max(0.0, -float(self.plant.wrist.external[2])) / self.plant.spec.physics.gravity_mps2
+                    self.watch = w = ContactWatch(self.plant, self.spec.contact_force_n, self.motion, load_kg)
+                    self.plant.step_hooks.append(w)
                 else:
                     self._release(f"target height reached without contact (force rise {w.rise_n:.1f} N)")
         if self.state == "settle" and self.now() - self.t_state >= 0.1:
