@@ -14,7 +14,7 @@ import pytest
 from bt_manip.runner import run_task
 from bt_manip.skills.place import Place
 
-from .test_skill_reasons import scene, task
+from .test_skill_reasons import reasons, scene, task
 
 
 TABLE_Z = 0.625
@@ -92,3 +92,77 @@ def test_heavy_box_is_set_down_not_dropped(write_task, mass_kg):
     box = r["objects"]["box"]
     assert abs(box["position_m"][2] - BOX_REST_Z) < 0.0005
     assert tilt_deg(box) < 1
+
+
+#: A 12 x 12 x 3 cm foam pad (pybullet soft contact: stiffness N/m, damping N s/m), fixed to the
+#: table and not reported by the camera's segmentation.
+PAD_URDF = """\
+<?xml version="1.0"?>
+<robot name="pad">
+  <link name="pad">
+    <contact><lateral_friction value="1.0"/><stiffness value="%s"/><damping value="100"/></contact>
+    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial>
+    <visual><geometry><box size="0.12 0.12 0.03"/></geometry></visual>
+    <collision><geometry><box size="0.12 0.12 0.03"/></geometry></collision>
+  </link>
+</robot>
+"""
+PAD_TOP_Z = TABLE_Z + 0.03
+SPOT = (0.5, -0.15)
+
+
+def run_onto_pad(write_task, stiffness_npm: float) -> tuple[dict, Release]:
+    write_task(PAD_URDF % stiffness_npm, "pad.urdf")
+    s = scene(write_task,
+              "{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, "
+              "position_m: [0.5, 0.1]}",
+              "{name: pad, shape: urdf, urdf: pad.urdf, fixed: true, perceived: false, footprint_m: 0.08, "
+              f"z_offset_m: 0.015, position_m: [{SPOT[0]}, {SPOT[1]}]}}")
+    watch = Release("cup")
+    r = run_task(task(write_task, s, """\
+        - detect_object: {target: cup, output: "{cup}"}
+        - plan_grasp:    {object: "{cup}", output: "{grasps}"}
+        - approach:      {grasp: "{grasps}", chosen: "{grasp}"}
+        - close_gripper: {max_force_n: 40}
+        - lift:          {height_m: 0.08}
+        - transport:     {grasp: "{grasp}", position_m: [%s, %s], hover_m: 0.08}
+        - place:         {grasp: "{grasp}"}
+        """ % SPOT, extra="safety: {max_force_n: 40}\n"), observers=[watch])
+    return r, watch
+
+
+def test_place_tracking_when_an_unseen_foam_pad_pushes_back_past_the_force_limit(write_task):
+    """The cup is put down where a 3 cm foam pad lies that the camera does not report: place expects
+    the table and lowers fast to 1 cm above it, 2 cm into the pad. The pad pushes back with 5000 N/m;
+    at 40 N (the task's force limit) the safety layer makes the arm yield and holds the move, and
+    when the push has eased the move goes on and presses again. The arm never gets within the 2 mm
+    tolerance of the path's end, and after 1 s of settling time between the yields the move fails.
+    The grip (40 N, 80 N of friction) holds the cup, and the pad's give keeps the force far from
+    the e-stop's 60 N (peak 43.9 N). A softer pad (1000 N/m) gives way under the same limit: the arm
+    gets there, feels the pad, and sets the cup down on it."""
+    r, watch = run_onto_pad(write_task, 5000)
+    assert r["exit_code"] == 1 and reasons(r) == [("place", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[6].place"
+    m = r["failure"]["message"]
+    assert m.startswith("lowering: TCP did not follow (error ") and m.endswith(" mm)"), m
+    err_mm = float(m.split("(error ")[1].split(" mm")[0])
+    assert err_mm > 10.0  # far outside the 2 mm tolerance: short of the pad-top by the arm's yield
+    # No e-stop: the arm yielded at the limit again and again (compliance, a protective stop, its
+    # end, resume), below the e-stop's 1.5 x 40 N.
+    sf = r["safety"]
+    assert not sf["estop"] and sf["peak_force_n"] < 60.0
+    kinds = [e["kind"] for e in sf["events"]]
+    assert kinds.count("compliance") >= 3 and set(kinds) <= {"compliance", "protective_stop", "compliance_end", "resume"}
+    # The cup is still in the fingers, upright, over the spot, above the pad: never let go.
+    assert watch.z_release is None
+    cup = r["objects"]["cup"]
+    assert abs(cup["position_m"][0] - SPOT[0]) < 0.01 and abs(cup["position_m"][1] - SPOT[1]) < 0.01
+    assert cup["position_m"][2] - 0.05 > PAD_TOP_Z - 0.005 and tilt_deg(cup) < 3
+
+    r, watch = run_onto_pad(write_task, 1000)
+    assert r["exit_code"] == 0 and r["failures"] == [], r["failure"]
+    assert not r["safety"]["estop"]
+    assert watch.message.startswith("placed [contact at t="), watch.message
+    cup = r["objects"]["cup"]  # standing on the pad, sunk into it a little
+    assert abs(cup["position_m"][0] - SPOT[0]) < 0.01 and abs(cup["position_m"][1] - SPOT[1]) < 0.01
+    assert PAD_TOP_Z - 0.015 < cup["position_m"][2] - 0.05 < PAD_TOP_Z and tilt_deg(cup) < 3
