@@ -378,3 +378,98 @@ def test_handover_tracking_when_turning_to_the_pull_overloads_the_wrist(write_ta
     assert abs(watch2.wrist_torque_nm) < MAX_TORQUE_NM[5] - 0.5
     # The centred bar's TCP is at the handover pose; the off-centre one stopped short of it.
     assert np.linalg.norm(watch.tcp - watch2.tcp) > 0.002
+
+
+class _HandoverEnd:
+    """Observer: writes a hand-made top grasp to ``{grasp}`` before the first tick; at the end,
+    records the handover partner's state, the opening, which fingers touch ``obj`` and the
+    object's yaw relative to the hand's closing axis."""
+
+    def __init__(self, grasp, obj: str):
+        self.grasp = grasp
+        self.obj = obj
+
+    def on_start(self, run):
+        self.plant = run.plant
+        py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/grasp", self.grasp)
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        from bt_manip.plant.geometry import quat_to_matrix
+        from bt_manip.plant.panda import HAND_LINK
+
+        pl = self.plant
+        body = pl.objects[self.obj].body
+        left, right = pl.finger_contacts()
+        self.touching = (body in left, body in right)
+        self.width_m = pl.arm.gripper_width()
+        self.partner = pl.partner.report()
+        self.hold = pl.safety.handover_hold
+        y_hand = quat_to_matrix(p.getLinkState(pl.robot, HAND_LINK, physicsClientId=pl.client)[5])[:, 1]
+        x_obj = quat_to_matrix(p.getBasePositionAndOrientation(body, physicsClientId=pl.client)[1])[:, 0]
+        self.turn_deg = math.degrees(math.acos(min(1.0, abs(float(y_hand @ x_obj)))))
+
+
+def test_handover_timeout_when_a_wide_box_jams_across_the_open_fingers(write_task):
+    """A 76 x 50 x 100 mm box gripped across its 76 mm side (the fingers open to 80 mm: 2 mm to
+    spare on each side), held out to a person who pulls at 45 deg across the fingers instead of
+    along the pads. The robot feels the pull's component along the direction it expects, and lets
+    go; the box, pressed against one open finger and dragged along it, turns about the vertical
+    until its diagonal spans the 80 mm opening, and stays wedged between the pads, both still
+    touching it, as long as the person pulls: the fingers never come free of it. The same box
+    pulled straight along the pads slides out and is taken."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.skills.types import Grasp
+
+    box = ("{name: box, category: box, shape: box, size_m: [0.076, 0.05, 0.1], mass_kg: 0.2, "
+           "position_m: [0.45, 0.0]}")
+    partner = textwrap.dedent("""\
+        handover_partner:
+          rest_position_m: [0.45, -1.15, 0.95]
+          pull_direction: %s
+          reach_radius_m: 1.0
+          reach_speed_mps: 0.5
+          delay_s: 0.3
+          pull_force_n: 16
+          ramp_s: 0.2
+        """)
+    # Closing along world x; the hand's x axis (along the pads) already points at the person (-y),
+    # so the hand does not turn on the way. The box's bottom is 7 cm below the TCP (TCP z is down).
+    grasp = Grasp((0.45, 0.0, 0.695), tuple(top_down_quat(math.pi)), 0.076, (0, 0, -1.0), 1.0, "top", "box",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+    steps = """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.1}
+        - handover:      {grasp: "{grasp}", position_m: [0.45, -0.28, 0.75], pull_direction: [0, -1, 0]}
+        """
+    runs = {}
+    for label, pull in (("across", "[0.7071, -0.7071, 0.0]"), ("along", "[0.0, -1.0, 0.0]")):
+        watch = _HandoverEnd(grasp, "box")
+        s = scene(write_task, box, extra=partner % pull)
+        r = run_task(task(write_task, s, steps, extra="blackboard: {grasp: null}\n"), observers=[watch])
+        runs[label] = (r, watch)
+    r, watch = runs["across"]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "TIMEOUT")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].handover"
+    assert r["failure"]["message"] == "the fingers still touch the object 3 s after letting go"
+    # The pull was felt and the fingers opened fully; the person is still pulling, has not got it.
+    part = watch.partner
+    assert part["t_threshold_s"] is not None and part["t_release_s"] is None
+    assert part["state"] == "pull" and not part["caught"]
+    assert watch.width_m > 0.079
+    assert watch.touching == (True, True)
+    # Wedged: turned about the vertical until 76 cos + 50 sin of the turn spans the opening.
+    turn = math.radians(watch.turn_deg)
+    assert watch.turn_deg > 2.0 and 0.076 * math.cos(turn) + 0.05 * math.sin(turn) > 0.0795, watch.turn_deg
+    b = r["objects"]["box"]  # still at the handover pose, not dropped: its centre 5 cm above the bottom
+    assert abs(b["position_m"][2] - 0.80) < 0.01 and np.linalg.norm(np.subtract(b["position_m"][:2], [0.45, -0.28])) < 0.015
+    assert watch.hold is False and not r["safety"]["estop"]
+    r, watch = runs["along"]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.partner["caught"] and watch.partner["t_release_s"] is not None
+    assert watch.touching == (False, False)
+    b = r["objects"]["box"]  # carried off by the person's hand towards its rest position
+    assert b["position_m"][1] < -0.9
