@@ -473,3 +473,48 @@ def test_handover_timeout_when_a_wide_box_jams_across_the_open_fingers(write_tas
     assert watch.touching == (False, False)
     b = r["objects"]["box"]  # carried off by the person's hand towards its rest position
     assert b["position_m"][1] < -0.9
+
+
+def test_lift_retreat_transport_tracking_when_an_off_centre_load_overloads_the_wrist(write_task):
+    """An 8 kg bar (20 x 4 x 10 cm, rubbery) lying along x, gripped across its narrow side 7 cm
+    from its centre, the hand turned so that the offset lies along the lever of panda_joint6:
+    gripped at its centre the wrist needs ~8.5 Nm, 7 cm out 8 kg adds ~5.5 Nm, past the joint's
+    12 Nm. Each of lift, retreat (straight up) and transport (its first phase, up to the carry
+    height) raises it 10 cm at 1 cm/s: the wrist sags, per-step IK makes up with the other joints
+    as long as it can, and the TCP ends centimetres from the goal, with no force event. Gripped at
+    its centre the bar is lifted."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.plant.panda import MAX_TORQUE_NM
+    from bt_manip.skills.types import Grasp
+
+    bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
+           "position_m: [%s, 0.0]}")
+    # Closing along world y; the TCP's x axis is world +x, along the bar. Bottom 7 cm below the TCP.
+    grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(-math.pi / 2)), 0.04, (0, 0, -1.0), 1.0, "top", "bar",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+    up = {"lift": ("- lift: {height_m: 0.1, speed_mps: 0.01}\n", "lifting"),
+          "retreat": ("- retreat: {distance_m: 0.1, speed_mps: 0.01}\n", "retreating"),
+          "transport": ('- transport: {grasp: "{grasp}", position_m: [0.33, 0.1], vertical_speed_mps: 0.01}\n',
+                        "up to carry height")}
+
+    def run(kind: str, x: float):
+        watch = _GraspAndWrist(grasp)
+        t = task(write_task, scene(write_task, bar % x), BAR_PICK, up[kind][0], extra="blackboard: {grasp: null}\n")
+        return run_task(t, observers=[watch]), watch
+
+    for kind, (_, label) in up.items():
+        r, watch = run(kind, 0.40)
+        assert r["exit_code"] == 1 and reasons(r) == [(kind, "TRACKING")], r["failure"]
+        assert r["failure"]["node"] == f"tree.sequence[2].{kind}"
+        m = r["failure"]["message"]
+        assert m.startswith(f"{label}: TCP did not reach the goal (error ") and m.endswith(" mm)"), m
+        assert float(m.split("(error ")[1].split(" mm")[0]) > 10.0
+        assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1  # the wrist at its torque limit
+        b = r["objects"]["bar"]  # held, raised, tilted with the sagging hand
+        assert b["position_m"][2] - b["initial_position_m"][2] > 0.05 and tilt_deg(b) > 3
+        assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 40
+    r, watch = run("lift", 0.33)
+    assert r["exit_code"] == 0, r["failure"]
+    b = r["objects"]["bar"]
+    assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.1) < 0.003 and tilt_deg(b) < 1
+    assert abs(watch.wrist_torque_nm) < MAX_TORQUE_NM[5] - 2.0

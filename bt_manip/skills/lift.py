@@ -23,7 +23,7 @@ class Lift(MotionSkill):
 
     SUCCESS at the top with the object still between the fingers (when ``check_grasp``); FAILURE
     with ``SLIPPED`` when the object leaves the fingers on the way, ``IK_UNREACHABLE`` when the top
-    is out of reach; RUNNING while rising.
+    is out of reach, ``TRACKING`` when the arm cannot follow; RUNNING while rising.
     """
 
     def plan(self) -> None:
