@@ -518,3 +518,59 @@ def test_lift_retreat_transport_tracking_when_an_off_centre_load_overloads_the_w
     b = r["objects"]["bar"]
     assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.1) < 0.003 and tilt_deg(b) < 1
     assert abs(watch.wrist_torque_nm) < MAX_TORQUE_NM[5] - 2.0
+
+
+class _GraspsAndWrist(_GraspAndWrist):
+    """_GraspAndWrist writing several hand-made grasps, ``{key: grasp}``, before the first tick."""
+
+    def __init__(self, grasps: dict):
+        super().__init__(None)
+        self.grasps = grasps
+
+    def on_start(self, run):
+        self.plant = run.plant
+        for key, g in self.grasps.items():
+            py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/{key}", g)
+
+
+def test_approach_tracking_when_the_hand_still_holds_a_load_the_wrist_cannot_carry(write_task):
+    """The bar of the lift test, gripped 7 cm off its centre, is still in the hand when the robot
+    approaches a next grasp (narrower than the bar: the fingers, sent to 20 mm, keep squeezing it).
+    The way up to the pre-grasp overloads panda_joint6 as lifting does, and the TCP ends
+    centimetres short of the pre-grasp. Gripped at its centre, the bar is carried to the next grasp.
+
+    This is the one way found for approach to fail with TRACKING: an empty arm follows every path
+    planning accepts, or is stopped by the force rules first (measured: open fingers landing on a
+    cup's top, compliance at 70 N, then an emergency stop at 106 N)."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.plant.panda import MAX_TORQUE_NM
+    from bt_manip.skills.types import Grasp
+
+    bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
+           "position_m: [%s, 0.0]}")
+    orn = tuple(top_down_quat(-math.pi / 2))
+    grasps = {"grasp": Grasp((0.33, 0.0, 0.695), orn, 0.04, (0, 0, -1.0), 1.0, "top", "bar"),
+              "next": Grasp((0.33, 0.0, 0.745), orn, 0.02, (0, 0, -1.0), 1.0, "top", "bar")}
+    steps = """\
+        - approach: {grasp: "{next}", standoff_m: 0.05, speed_mps: 0.01, approach_speed_mps: 0.01, open_margin_m: 0.0}
+        """
+    runs = {}
+    for label, x in (("off centre", 0.40), ("centred", 0.33)):
+        watch = _GraspsAndWrist(grasps)
+        t = task(write_task, scene(write_task, bar % x), BAR_PICK, steps, extra="blackboard: {grasp: null, next: null}\n")
+        runs[label] = (run_task(t, observers=[watch]), watch)
+    r, watch = runs["off centre"]
+    assert r["exit_code"] == 1 and reasons(r) == [("approach", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[2].approach"
+    m = r["failure"]["message"]
+    assert m.startswith("to pre-grasp: TCP did not reach the goal (error ") and m.endswith(" mm)"), m
+    assert float(m.split("(error ")[1].split(" mm")[0]) > 10.0
+    assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1
+    b = r["objects"]["bar"]  # still held, raised, tilted with the sagging hand
+    assert b["position_m"][2] - b["initial_position_m"][2] > 0.05 and tilt_deg(b) > 3
+    assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 40
+    r, watch = runs["centred"]
+    assert r["exit_code"] == 0, r["failure"]
+    assert np.linalg.norm(watch.tcp - np.array([0.33, 0.0, 0.745])) < 0.002
+    b = r["objects"]["bar"]  # carried along, 5 cm above where it lay
+    assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.05) < 0.003 and tilt_deg(b) < 1
