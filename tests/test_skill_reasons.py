@@ -574,3 +574,45 @@ def test_approach_tracking_when_the_hand_still_holds_a_load_the_wrist_cannot_car
     assert np.linalg.norm(watch.tcp - np.array([0.33, 0.0, 0.745])) < 0.002
     b = r["objects"]["bar"]  # carried along, 5 cm above where it lay
     assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.05) < 0.003 and tilt_deg(b) < 1
+
+
+def test_handover_slipped_when_the_person_pulls_the_cup_down_out_of_the_fingers(write_task):
+    """The person pulls the offered cup downwards (with a 5 % component towards themselves), with
+    60 N: more than the grip's friction (two pads, 20 N each, friction 1: 40 N, and the cup's 2 N
+    weight). The robot feels the pull only along the direction it expects, 3 N of it, under the
+    5 N threshold, so it does not let go; the cup slides down out of the fingers. Pulled the same
+    way with 30 N, the cup stays in the fingers until the robot gives up waiting."""
+    partner = textwrap.dedent("""\
+        handover_partner:
+          rest_position_m: [0.45, -1.15, 0.95]
+          pull_direction: [0.0, -0.05, -1.0]
+          reach_radius_m: 1.0
+          reach_speed_mps: 0.5
+          delay_s: 0.3
+          pull_force_n: %s
+          ramp_s: 0.2
+        """)
+    steps = """\
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.1}
+        - handover:      {grasp: "{grasp}", position_m: [0.45, -0.28, 0.84], pull_direction: [0, -1, 0], timeout_s: 3}
+        """
+    runs = {}
+    for force in (60, 30):
+        s = scene(write_task, CUP % (0.5, 0.0), extra=partner % force)
+        runs[force] = run_task(task(write_task, s, PICK, steps))
+    r = runs[60]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "SLIPPED")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[5].handover"
+    m = r["failure"]["message"]
+    assert m.startswith("cup left the fingers before the pull was felt (pull signal ") and m.endswith(" N)"), m
+    assert float(m.split("pull signal ")[1].split(" N")[0]) < 5.0
+    cup = r["objects"]["cup"]  # below where it was held (its bottom at 0.84 m), not dropped: the hand took it
+    assert cup["position_m"][2] < 0.89 - 0.03 and cup["position_m"][2] > 0.7
+    assert not r["safety"]["estop"]
+    r = runs[30]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "HANDOVER_TIMEOUT")], r["failure"]
+    assert r["failure"]["message"].startswith("nobody pulled within 3.0 s (largest pull ")
+    assert r["failure"]["message"].endswith("still holding cup")
+    cup = r["objects"]["cup"]  # still held where it was offered: its centre 5 cm above its bottom
+    assert abs(cup["position_m"][2] - 0.89) < 0.002
