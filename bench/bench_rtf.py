@@ -6,11 +6,19 @@ tree built, judged). Raw: the same scene built by the same :class:`~bt_manip.pla
 (same bodies, same time step, same solver settings), then ``stepSimulation`` alone for the same
 number of steps: no tree, no controller, no sensors, no safety monitor. Several seeds, each run
 twice (the faster kept); medians over the seeds.
+
+The idle scene is cheaper to step than the episode (nothing moves, nothing touches), so a second
+raw figure replays the episode itself: every motor command the run sent (``setJointMotorControl*``
+on the plant's client, recorded step by step) is sent again to a fresh plant of the same seed,
+with ``stepSimulation`` between them as the run did, and nothing else. The replay is checked to end
+with every object where the run left it (the same physics, bit for bit); its time is the cost of
+the episode's physics alone.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -34,6 +42,55 @@ def raw_stepping(scene, seed: int, steps: int) -> float:
         for _ in range(steps):
             p.stepSimulation(physicsClientId=c)
         return time.perf_counter() - t0
+    finally:
+        plant.close()
+
+
+class CommandRecorder:
+    """Observer that records the motor commands and physics steps of one episode, in order."""
+
+    NAMES = ("setJointMotorControlArray", "setJointMotorControl2", "stepSimulation")
+
+    def __init__(self):
+        self.events: list[tuple] = []
+        self._orig: dict = {}
+
+    def on_start(self, run) -> None:
+        client, events = run.plant.client, self.events
+        for name in self.NAMES:
+            fn = getattr(p, name)
+            self._orig[name] = fn
+
+            def recording(*a, _fn=fn, _name=name, **k):
+                if k.get("physicsClientId", 0) == client:
+                    events.append((_name, a, {key: (list(v) if isinstance(v, (list, tuple)) else v)
+                                              for key, v in k.items() if key != "physicsClientId"}))
+                return _fn(*a, **k)
+
+            setattr(p, name, recording)
+
+    def on_tick(self, run) -> None:
+        pass
+
+    def on_end(self, run, report) -> None:
+        for name, fn in self._orig.items():
+            setattr(p, name, fn)
+        self.final = {n: run.plant.true_pose(n)[0].tolist() for n in run.plant.objects}
+
+
+def replay(scene, seed: int, events: list[tuple]) -> tuple[float, dict]:
+    """Wall seconds of sending the recorded commands and steps to a fresh plant of this seed, and
+    where the objects are at the end."""
+    plant = Plant(scene, seed=seed)
+    try:
+        c = plant.client
+        calls = [(getattr(p, name), a, dict(k, physicsClientId=c)) for name, a, k in events]
+        t0 = time.perf_counter()
+        for fn, a, k in calls:
+            fn(*a, **k)
+        wall = time.perf_counter() - t0
+        final = {n: plant.true_pose(n)[0].tolist() for n in plant.objects}
+        return wall, final
     finally:
         plant.close()
 
@@ -110,7 +167,7 @@ def main() -> int:
     dt = scene.spec.physics.time_step_s
     print(f"== (b) real-time factor: {spec.task} vs raw pybullet stepping of the same scene ==")
     print(f"machine: {machine()}")
-    rows, ratios, ratios_all = [], [], []
+    rows, ratios, ratios_all, ratios_replay, same = [], [], [], [], True
     for seed in range(args.seeds):
         # Twice each, the faster kept: the machine is shared, and a slow outlier says nothing.
         best = None
@@ -124,17 +181,29 @@ def main() -> int:
         sim = rep["sim_time_s"]
         steps = int(round(sim / dt))
         raw_wall = min(raw_stepping(scene, seed, steps) for _ in range(2))
+        rec = CommandRecorder()
+        bt_manip.run_task(spec, seed=seed, observers=[rec])  # not timed: the recorder costs a little
+        replays = [replay(scene, seed, rec.events) for _ in range(2)]
+        replay_wall = min(w for w, _ in replays)
+        drift = max(math.dist(rec.final[n], pos) for _, final in replays for n, pos in final.items())
+        same = same and drift == 0.0
         rtf_loop, rtf_call, rtf_raw = sim / rep["wall_time_s"], sim / call_wall, sim / raw_wall
         ratios.append(rtf_loop / rtf_raw)
         ratios_all.append(rtf_call / rtf_raw)
+        ratios_replay.append(rtf_loop * replay_wall / sim)
         rows.append([seed, "ok" if rep["success"] else rep["failure"]["reason"], f"{sim:.2f}", steps,
                      f"{rtf_loop:.1f}x", f"{rtf_call:.1f}x", f"{rtf_raw:.1f}x", f"{ratios[-1]:.2f}x",
-                     f"{1e6 * rep['wall_time_s'] / steps:.0f}", f"{1e6 * raw_wall / steps:.0f}"])
+                     f"{sim / replay_wall:.1f}x", f"{ratios_replay[-1]:.2f}x",
+                     f"{1e6 * rep['wall_time_s'] / steps:.0f}", f"{1e6 * raw_wall / steps:.0f}",
+                     f"{1e6 * replay_wall / steps:.0f}"])
     print(table(["seed", "result", "sim s", "steps", "RTF loop", "RTF call", "RTF raw", "loop/raw",
-                 "us/step loop", "us/step raw"], rows))
+                 "RTF replay", "loop/replay", "us/step loop", "us/step raw", "us/step replay"], rows))
     med, med_all = statistics.median(ratios), statistics.median(ratios_all)
+    med_replay = statistics.median(ratios_replay)
     print(f"median loop/raw {med:.2f}x, whole call/raw {med_all:.2f}x (target >= {TARGET}x): "
           f"{verdict(med >= TARGET)}")
+    print(f"median loop/replay {med_replay:.2f}x (the episode's own physics as the baseline; every replay "
+          f"ended with the objects where the run left them: {same})")
     print(breakdown(spec, 0))
     return 0
 
