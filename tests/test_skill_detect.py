@@ -64,6 +64,51 @@ def test_occluded_box_reports_large_uncertainty(estimates):
     assert box.uncertainty_m > 0.05 > 0.002 > cup.uncertainty_m
 
 
+def _truth_errors(scene: str, seeds, name: str | None = None):
+    """(seed, estimate, horizontal error m, yaw error rad) of every non-container estimate."""
+    out = []
+    for seed in seeds:
+        with Plant(load_scene(SIM / scene), seed=seed) as plant:
+            for e in detect_all(plant.capture()):
+                if e.shape == "container" or (name is not None and e.name != name):
+                    continue
+                pos, orn = plant.true_pose(e.name)
+                d = e.yaw_rad - yaw_of(orn)
+                out.append((seed, e, math.hypot(e.position_m[0] - pos[0], e.position_m[1] - pos[1]),
+                            abs(math.atan2(math.sin(d), math.cos(d)))))
+    return out
+
+
+def test_mug_with_its_handle_toward_the_camera():
+    # With the handle in front of the body, its roots used to pull the body fit toward it, more at
+    # each round: table_objects seed 32 fitted the mug 21 mm off with a 62 mm radius (for 41) and a
+    # 2.9 mm uncertainty; table_mug seed 72 was 7.9 mm off (1.4 mm uncertainty), its handle 0.14 rad.
+    for scene, seed in (("table_objects.yaml", 32), ("table_mug.yaml", 72)):
+        [(_, e, err, yaw_err)] = _truth_errors(scene, [seed], "mug")
+        assert err < 0.002 and abs(e.size_m["radius_m"] - 0.041) < 0.002, (scene, err, e.size_m)
+        assert yaw_err < 0.05 and err < 3 * e.uncertainty_m, (scene, yaw_err, e.uncertainty_m)
+
+
+def test_partly_hidden_cup_is_uncertain_not_confidently_wrong(write_task):
+    # table_clear seed 3: half the cup's outline runs behind the bottle; its visible arc fits a 51 mm
+    # radius for its 35 mm, 16 mm off. Its uncertainty must cover that, and detect_object refuses it.
+    errs = {(s, e.name): (e, err) for s, e, err, _ in _truth_errors("table_clear.yaml", range(40))}
+    e, err = errs[(3, "cup")]
+    assert err > 0.01 and e.features["occluded_outline"] > 0.3
+    assert e.uncertainty_m > err
+    # Partly hidden but well fitted (seed 34, 40 % of the outline behind the bottle): still accepted.
+    e34, err34 = errs[(34, "cup")]
+    assert e34.features["occluded_outline"] > 0.3 and err34 < 0.001 and e34.uncertainty_m < 0.003
+    # No confident wrong estimate on 40 seeds: every error within twice its uncertainty (or 2 mm).
+    bad = [(k, round(err * 1000, 1), round(e.uncertainty_m * 1000, 1)) for k, (e, err) in errs.items()
+           if err > max(0.002, 2 * e.uncertainty_m)]
+    assert bad == []
+    p = write_task(f"task: t\nscene: {SIM / 'table_clear.yaml'}\ntree:\n  detect_object: {{target: cup, output: \"{{cup}}\"}}\n")
+    r = run_task(bt_manip.load_task(p), seed=3)
+    assert r["exit_code"] == 1 and r["failure"]["reason"] == "UNCERTAIN", r["failure"]
+    assert r["failure"]["message"].startswith("cup: position uncertainty ")
+
+
 def _task(write_task, scene_text: str, tree: str):
     scene = write_task(scene_text, "scene.yaml")
     return write_task(f"task: t\nscene: {scene}\ntree:\n" + textwrap.indent(textwrap.dedent(tree), "  "), "t.yaml")

@@ -15,6 +15,33 @@ from .points import backproject, pixel_footprint_m, support_height
 #: Fewer pixels than this and an instance counts as not seen (too occluded or too far to fit).
 MIN_PIXELS = 30
 
+#: An instance whose outline runs along a nearer object for more than this share of its length
+#: is partly hidden (table and floor excluded: the object stands on them).
+OCCLUDED_OUTLINE = 0.10
+#: A neighbour this much nearer to the camera (m) than the instance's edge pixel hides it there.
+OCCLUSION_DEPTH_M = 0.01
+#: Under occlusion the fit's statistical spread counts at this many standard deviations: the hidden
+#: part could pull the fit (measured on table_clear seed 3: a cup half behind the bottle fitted
+#: with a 51 mm radius for its 35 mm, 16 mm off, with a 1-sigma spread of 8 mm).
+OCCLUDED_SIGMAS = 3.0
+
+
+def occluded_outline(frame: Frame, mask: np.ndarray) -> float:
+    """Share of the outline of ``mask`` along which a nearer object (not the table) hides it."""
+    seg, z = frame.segmentation, frame.depth_m
+    hiders = [i for i, (_, cat) in frame.labels.items() if cat != "table"]
+    H, W = mask.shape
+    edge_total = hidden = 0
+    for dv, du in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        here = (slice(max(0, -dv), H - max(0, dv)), slice(max(0, -du), W - max(0, du)))
+        there = (slice(max(0, dv), H - max(0, -dv)), slice(max(0, du), W - max(0, -du)))
+        edge = mask[here] & ~mask[there]
+        edge_total += int(edge.sum())
+        with np.errstate(invalid="ignore"):
+            nearer = z[there] < z[here] - OCCLUSION_DEPTH_M
+        hidden += int((edge & nearer & np.isin(seg[there], hiders)).sum())
+    return hidden / edge_total if edge_total else 0.0
+
 FITTERS = {"cylinder": fit_cylinder, "box": fit_box, "mug": fit_mug, "container": fit_container}
 
 
@@ -39,7 +66,12 @@ def estimate_instance(frame: Frame, instance: int) -> ObjectEstimate | None:
     px = pixel_footprint_m(frame, rng)
     # Expected horizontal error: statistical spread, the fit's residual, and a quarter pixel of
     # quantisation bias (edges are where the pixels stop).
-    unc = math.sqrt(fit.position_std_m ** 2 + (0.5 * fit.rms_m) ** 2 + (0.25 * px) ** 2) if math.isfinite(fit.rms_m) else px
+    hidden = occluded_outline(frame, mask) if model != "container" else 0.0
+    k = OCCLUDED_SIGMAS if hidden > OCCLUDED_OUTLINE else 1.0
+    unc = (math.sqrt((k * fit.position_std_m) ** 2 + (0.5 * fit.rms_m) ** 2 + (0.25 * px) ** 2)
+           if math.isfinite(fit.rms_m) else px)
+    if hidden > OCCLUDED_OUTLINE:
+        fit.features["occluded_outline"] = round(hidden, 3)
     # Cut off by the image border: part of the object is out of view, the fit cannot be trusted.
     truncated = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     if truncated:

@@ -145,6 +145,10 @@ def fit_box(pts: np.ndarray, support_z: float, scale_m: float = 0.0015) -> Fit:
 
 
 # -- mug ---------------------------------------------------------------------------------------
+#: Half-angle of the wall sector around the handle left out of the body fit (rad).
+HANDLE_SECTOR_RAD = math.radians(50.0)
+
+
 def fit_mug(pts: np.ndarray, support_z: float) -> Fit:
     """A mug: an upright cylindrical body, and a handle found as the points outside the body.
 
@@ -161,10 +165,20 @@ def fit_mug(pts: np.ndarray, support_z: float) -> Fit:
     rad = np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1])
     r = float(np.percentile(rim_r, 90)) if len(rim_r := rad[pts[:, 2] > top - 0.004]) >= 8 else float(np.median(rad))
     body = None
-    for _ in range(3):
+    for _ in range(4):
         # Outer wall and rim only: not what is seen through the opening, not the handle.
         cavity = (rad < r - 0.0025) & (pts[:, 2] < top - 0.004)
         keep = ~cavity & (rad < r + 0.004)
+        # Nor the wall where the handle joins it: with the handle toward the camera, its roots lie
+        # within the band above and pulled the body toward the handle, further at each round
+        # (measured: 21 mm off, radius 62 mm for 41). The points clearly outside the body give
+        # the handle's direction; the wall within HANDLE_SECTOR_RAD of it is left out.
+        out = (rad > r + 0.006) & (pts[:, 2] > support_z + 0.005)
+        if out.sum() >= 8:
+            d = pts[:, :2] - c
+            m = (d[out] / rad[out, None]).mean(0)
+            m = m / max(float(np.linalg.norm(m)), 1e-9)
+            keep &= (d @ m) <= math.cos(HANDLE_SECTOR_RAD) * rad
         if keep.sum() < 20:
             break
         body = fit_cylinder(pts[keep], support_z, scale_m=0.001)
