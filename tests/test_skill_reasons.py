@@ -378,3 +378,241 @@ def test_handover_tracking_when_turning_to_the_pull_overloads_the_wrist(write_ta
     assert abs(watch2.wrist_torque_nm) < MAX_TORQUE_NM[5] - 0.5
     # The centred bar's TCP is at the handover pose; the off-centre one stopped short of it.
     assert np.linalg.norm(watch.tcp - watch2.tcp) > 0.002
+
+
+class _HandoverEnd:
+    """Observer: writes a hand-made top grasp to ``{grasp}`` before the first tick; at the end,
+    records the handover partner's state, the opening, which fingers touch ``obj`` and the
+    object's yaw relative to the hand's closing axis."""
+
+    def __init__(self, grasp, obj: str):
+        self.grasp = grasp
+        self.obj = obj
+
+    def on_start(self, run):
+        self.plant = run.plant
+        py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/grasp", self.grasp)
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        from bt_manip.plant.geometry import quat_to_matrix
+        from bt_manip.plant.panda import HAND_LINK
+
+        pl = self.plant
+        body = pl.objects[self.obj].body
+        left, right = pl.finger_contacts()
+        self.touching = (body in left, body in right)
+        self.width_m = pl.arm.gripper_width()
+        self.partner = pl.partner.report()
+        self.hold = pl.safety.handover_hold
+        y_hand = quat_to_matrix(p.getLinkState(pl.robot, HAND_LINK, physicsClientId=pl.client)[5])[:, 1]
+        x_obj = quat_to_matrix(p.getBasePositionAndOrientation(body, physicsClientId=pl.client)[1])[:, 0]
+        self.turn_deg = math.degrees(math.acos(min(1.0, abs(float(y_hand @ x_obj)))))
+
+
+def test_handover_timeout_when_a_wide_box_jams_across_the_open_fingers(write_task):
+    """A 76 x 50 x 100 mm box gripped across its 76 mm side (the fingers open to 80 mm: 2 mm to
+    spare on each side), held out to a person who pulls at 45 deg across the fingers instead of
+    along the pads. The robot feels the pull's component along the direction it expects, and lets
+    go; the box, pressed against one open finger and dragged along it, turns about the vertical
+    until its diagonal spans the 80 mm opening, and stays wedged between the pads, both still
+    touching it, as long as the person pulls: the fingers never come free of it. The same box
+    pulled straight along the pads slides out and is taken."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.skills.types import Grasp
+
+    box = ("{name: box, category: box, shape: box, size_m: [0.076, 0.05, 0.1], mass_kg: 0.2, "
+           "position_m: [0.45, 0.0]}")
+    partner = textwrap.dedent("""\
+        handover_partner:
+          rest_position_m: [0.45, -1.15, 0.95]
+          pull_direction: %s
+          reach_radius_m: 1.0
+          reach_speed_mps: 0.5
+          delay_s: 0.3
+          pull_force_n: 16
+          ramp_s: 0.2
+        """)
+    # Closing along world x; the hand's x axis (along the pads) already points at the person (-y),
+    # so the hand does not turn on the way. The box's bottom is 7 cm below the TCP (TCP z is down).
+    grasp = Grasp((0.45, 0.0, 0.695), tuple(top_down_quat(math.pi)), 0.076, (0, 0, -1.0), 1.0, "top", "box",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+    steps = """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.1}
+        - handover:      {grasp: "{grasp}", position_m: [0.45, -0.28, 0.75], pull_direction: [0, -1, 0]}
+        """
+    runs = {}
+    for label, pull in (("across", "[0.7071, -0.7071, 0.0]"), ("along", "[0.0, -1.0, 0.0]")):
+        watch = _HandoverEnd(grasp, "box")
+        s = scene(write_task, box, extra=partner % pull)
+        r = run_task(task(write_task, s, steps, extra="blackboard: {grasp: null}\n"), observers=[watch])
+        runs[label] = (r, watch)
+    r, watch = runs["across"]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "TIMEOUT")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].handover"
+    assert r["failure"]["message"] == "the fingers still touch the object 3 s after letting go"
+    # The pull was felt and the fingers opened fully; the person is still pulling, has not got it.
+    part = watch.partner
+    assert part["t_threshold_s"] is not None and part["t_release_s"] is None
+    assert part["state"] == "pull" and not part["caught"]
+    assert watch.width_m > 0.079
+    assert watch.touching == (True, True)
+    # Wedged: turned about the vertical until 76 cos + 50 sin of the turn spans the opening.
+    turn = math.radians(watch.turn_deg)
+    assert watch.turn_deg > 2.0 and 0.076 * math.cos(turn) + 0.05 * math.sin(turn) > 0.0795, watch.turn_deg
+    b = r["objects"]["box"]  # still at the handover pose, not dropped: its centre 5 cm above the bottom
+    assert abs(b["position_m"][2] - 0.80) < 0.01 and np.linalg.norm(np.subtract(b["position_m"][:2], [0.45, -0.28])) < 0.015
+    assert watch.hold is False and not r["safety"]["estop"]
+    r, watch = runs["along"]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.partner["caught"] and watch.partner["t_release_s"] is not None
+    assert watch.touching == (False, False)
+    b = r["objects"]["box"]  # carried off by the person's hand towards its rest position
+    assert b["position_m"][1] < -0.9
+
+
+def test_lift_retreat_transport_tracking_when_an_off_centre_load_overloads_the_wrist(write_task):
+    """An 8 kg bar (20 x 4 x 10 cm, rubbery) lying along x, gripped across its narrow side 7 cm
+    from its centre, the hand turned so that the offset lies along the lever of panda_joint6:
+    gripped at its centre the wrist needs ~8.5 Nm, 7 cm out 8 kg adds ~5.5 Nm, past the joint's
+    12 Nm. Each of lift, retreat (straight up) and transport (its first phase, up to the carry
+    height) raises it 10 cm at 1 cm/s: the wrist sags, per-step IK makes up with the other joints
+    as long as it can, and the TCP ends centimetres from the goal, with no force event. Gripped at
+    its centre the bar is lifted."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.plant.panda import MAX_TORQUE_NM
+    from bt_manip.skills.types import Grasp
+
+    bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
+           "position_m: [%s, 0.0]}")
+    # Closing along world y; the TCP's x axis is world +x, along the bar. Bottom 7 cm below the TCP.
+    grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(-math.pi / 2)), 0.04, (0, 0, -1.0), 1.0, "top", "bar",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+    up = {"lift": ("- lift: {height_m: 0.1, speed_mps: 0.01}\n", "lifting"),
+          "retreat": ("- retreat: {distance_m: 0.1, speed_mps: 0.01}\n", "retreating"),
+          "transport": ('- transport: {grasp: "{grasp}", position_m: [0.33, 0.1], vertical_speed_mps: 0.01}\n',
+                        "up to carry height")}
+
+    def run(kind: str, x: float):
+        watch = _GraspAndWrist(grasp)
+        t = task(write_task, scene(write_task, bar % x), BAR_PICK, up[kind][0], extra="blackboard: {grasp: null}\n")
+        return run_task(t, observers=[watch]), watch
+
+    for kind, (_, label) in up.items():
+        r, watch = run(kind, 0.40)
+        assert r["exit_code"] == 1 and reasons(r) == [(kind, "TRACKING")], r["failure"]
+        assert r["failure"]["node"] == f"tree.sequence[2].{kind}"
+        m = r["failure"]["message"]
+        assert m.startswith(f"{label}: TCP did not reach the goal (error ") and m.endswith(" mm)"), m
+        assert float(m.split("(error ")[1].split(" mm")[0]) > 10.0
+        assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1  # the wrist at its torque limit
+        b = r["objects"]["bar"]  # held, raised, tilted with the sagging hand
+        assert b["position_m"][2] - b["initial_position_m"][2] > 0.05 and tilt_deg(b) > 3
+        assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 40
+    r, watch = run("lift", 0.33)
+    assert r["exit_code"] == 0, r["failure"]
+    b = r["objects"]["bar"]
+    assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.1) < 0.003 and tilt_deg(b) < 1
+    assert abs(watch.wrist_torque_nm) < MAX_TORQUE_NM[5] - 2.0
+
+
+class _GraspsAndWrist(_GraspAndWrist):
+    """_GraspAndWrist writing several hand-made grasps, ``{key: grasp}``, before the first tick."""
+
+    def __init__(self, grasps: dict):
+        super().__init__(None)
+        self.grasps = grasps
+
+    def on_start(self, run):
+        self.plant = run.plant
+        for key, g in self.grasps.items():
+            py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/{key}", g)
+
+
+def test_approach_tracking_when_the_hand_still_holds_a_load_the_wrist_cannot_carry(write_task):
+    """The bar of the lift test, gripped 7 cm off its centre, is still in the hand when the robot
+    approaches a next grasp (narrower than the bar: the fingers, sent to 20 mm, keep squeezing it).
+    The way up to the pre-grasp overloads panda_joint6 as lifting does, and the TCP ends
+    centimetres short of the pre-grasp. Gripped at its centre, the bar is carried to the next grasp.
+
+    This is the one way found for approach to fail with TRACKING: an empty arm follows every path
+    planning accepts, or is stopped by the force rules first (measured: open fingers landing on a
+    cup's top, compliance at 70 N, then an emergency stop at 106 N)."""
+    from bt_manip.plant.geometry import top_down_quat
+    from bt_manip.plant.panda import MAX_TORQUE_NM
+    from bt_manip.skills.types import Grasp
+
+    bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
+           "position_m: [%s, 0.0]}")
+    orn = tuple(top_down_quat(-math.pi / 2))
+    grasps = {"grasp": Grasp((0.33, 0.0, 0.695), orn, 0.04, (0, 0, -1.0), 1.0, "top", "bar"),
+              "next": Grasp((0.33, 0.0, 0.745), orn, 0.02, (0, 0, -1.0), 1.0, "top", "bar")}
+    steps = """\
+        - approach: {grasp: "{next}", standoff_m: 0.05, speed_mps: 0.01, approach_speed_mps: 0.01, open_margin_m: 0.0}
+        """
+    runs = {}
+    for label, x in (("off centre", 0.40), ("centred", 0.33)):
+        watch = _GraspsAndWrist(grasps)
+        t = task(write_task, scene(write_task, bar % x), BAR_PICK, steps, extra="blackboard: {grasp: null, next: null}\n")
+        runs[label] = (run_task(t, observers=[watch]), watch)
+    r, watch = runs["off centre"]
+    assert r["exit_code"] == 1 and reasons(r) == [("approach", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[2].approach"
+    m = r["failure"]["message"]
+    assert m.startswith("to pre-grasp: TCP did not reach the goal (error ") and m.endswith(" mm)"), m
+    assert float(m.split("(error ")[1].split(" mm")[0]) > 10.0
+    assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1
+    b = r["objects"]["bar"]  # still held, raised, tilted with the sagging hand
+    assert b["position_m"][2] - b["initial_position_m"][2] > 0.05 and tilt_deg(b) > 3
+    assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 40
+    r, watch = runs["centred"]
+    assert r["exit_code"] == 0, r["failure"]
+    assert np.linalg.norm(watch.tcp - np.array([0.33, 0.0, 0.745])) < 0.002
+    b = r["objects"]["bar"]  # carried along, 5 cm above where it lay
+    assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.05) < 0.003 and tilt_deg(b) < 1
+
+
+def test_handover_slipped_when_the_person_pulls_the_cup_down_out_of_the_fingers(write_task):
+    """The person pulls the offered cup downwards (with a 5 % component towards themselves), with
+    60 N: more than the grip's friction (two pads, 20 N each, friction 1: 40 N, and the cup's 2 N
+    weight). The robot feels the pull only along the direction it expects, 3 N of it, under the
+    5 N threshold, so it does not let go; the cup slides down out of the fingers. Pulled the same
+    way with 30 N, the cup stays in the fingers until the robot gives up waiting."""
+    partner = textwrap.dedent("""\
+        handover_partner:
+          rest_position_m: [0.45, -1.15, 0.95]
+          pull_direction: [0.0, -0.05, -1.0]
+          reach_radius_m: 1.0
+          reach_speed_mps: 0.5
+          delay_s: 0.3
+          pull_force_n: %s
+          ramp_s: 0.2
+        """)
+    steps = """\
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.1}
+        - handover:      {grasp: "{grasp}", position_m: [0.45, -0.28, 0.84], pull_direction: [0, -1, 0], timeout_s: 3}
+        """
+    runs = {}
+    for force in (60, 30):
+        s = scene(write_task, CUP % (0.5, 0.0), extra=partner % force)
+        runs[force] = run_task(task(write_task, s, PICK, steps))
+    r = runs[60]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "SLIPPED")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[5].handover"
+    m = r["failure"]["message"]
+    assert m.startswith("cup left the fingers before the pull was felt (pull signal ") and m.endswith(" N)"), m
+    assert float(m.split("pull signal ")[1].split(" N")[0]) < 5.0
+    cup = r["objects"]["cup"]  # below where it was held (its bottom at 0.84 m), not dropped: the hand took it
+    assert cup["position_m"][2] < 0.89 - 0.03 and cup["position_m"][2] > 0.7
+    assert not r["safety"]["estop"]
+    r = runs[30]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "HANDOVER_TIMEOUT")], r["failure"]
+    assert r["failure"]["message"].startswith("nobody pulled within 3.0 s (largest pull ")
+    assert r["failure"]["message"].endswith("still holding cup")
+    cup = r["objects"]["cup"]  # still held where it was offered: its centre 5 cm above its bottom
+    assert abs(cup["position_m"][2] - 0.89) < 0.002
