@@ -2,9 +2,16 @@
 
 Each test builds the situation that makes a skill fail (an object cut by the image border, a tray
 under a lid, a full tray, a pose out of the arm's reach, nothing between the fingers, a time budget
-too short) and asserts the reason, the message and what happened in the world. Several refusals
-share one pick through a ``selector`` with ``on_failure``: it moves on only on the listed reasons,
-so a skill failing for any other reason fails the run.
+too short, a load off its centre that the wrist cannot carry, a box that jams across the open
+fingers, a person who pulls across the fingers or down) and asserts the reason, the message and
+what happened in the world, mostly against a run that differs in that one thing and succeeds.
+Several refusals share one pick through a ``selector`` with ``on_failure``: it moves on only on the
+listed reasons, so a skill failing for any other reason fails the run.
+
+Not covered here: place's TRACKING. Its lowering is a straight vertical move at the hand's
+orientation of the carry before it, so a load the wrist could carry there it carries while
+lowering; and a lowering blocked by something is stopped by the force rules first (measured: a cup
+lowered into the table, told of a surface 4.5 cm too low: compliance at 55 N, emergency stop at 92 N).
 """
 
 from __future__ import annotations
