@@ -11,8 +11,8 @@ listed reasons, so a skill failing for any other reason fails the run.
 Not covered here: place's TRACKING. A lowering blocked by something is stopped by the force rules
 first (measured: a cup lowered into the table, told of a surface 4.5 cm too low: compliance at
 55 N, emergency stop at 92 N). Its lowering is a vertical move at the orientation the object was
-carried in, so the wrist's load is the one it carried it with: the lowering fails only for a
-load at the wrist's limit, where the outcome turns on fractions of a Nm (the 8 kg bar of the
+carried in, so the wrist's load is the one it carried it with: the one lowering found to fail
+had a load at the wrist's limit, where the outcome turns on fractions of a Nm (the 8 kg bar of the
 lift test 5.5 cm off its centre: lifted, then lowering: TCP did not follow, 18.2 mm; 5.0 and
 5.8 cm off: the lift already fails, with 5.3 and 14.9 mm): no margin a test could rely on.
 """
