@@ -2,9 +2,19 @@
 
 Each test builds the situation that makes a skill fail (an object cut by the image border, a tray
 under a lid, a full tray, a pose out of the arm's reach, nothing between the fingers, a time budget
-too short) and asserts the reason, the message and what happened in the world. Several refusals
-share one pick through a ``selector`` with ``on_failure``: it moves on only on the listed reasons,
-so a skill failing for any other reason fails the run.
+too short, a load off its centre that the wrist cannot carry, a box that jams across the open
+fingers, a person who pulls across the fingers or down) and asserts the reason, the message and
+what happened in the world, mostly against a run that differs in that one thing and succeeds.
+Several refusals share one pick through a ``selector`` with ``on_failure``: it moves on only on the
+listed reasons, so a skill failing for any other reason fails the run.
+
+Not covered here: place's TRACKING. A lowering blocked by something is stopped by the force rules
+first (measured: a cup lowered into the table, told of a surface 4.5 cm too low: compliance at
+55 N, emergency stop at 92 N). Its lowering is a vertical move at the orientation the object was
+carried in, so the wrist's load is the one it carried it with: the one lowering found to fail
+had a load at the wrist's limit, where the outcome turns on fractions of a Nm (the 8 kg bar of the
+lift test 5.5 cm off its centre: lifted, then lowering: TCP did not follow, 18.2 mm; 5.0 and
+5.8 cm off: the lift already fails, with 5.3 and 14.9 mm): no margin a test could rely on.
 """
 
 from __future__ import annotations
