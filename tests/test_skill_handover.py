@@ -67,3 +67,36 @@ def test_nobody_takes_it(write_task):
     assert r["exit_code"] == 1 and r["failure"]["reason"] == "HANDOVER_TIMEOUT"
     assert "nobody pulled within 3.0 s" in r["failure"]["message"]
     assert w.held_at_end and r["criteria"][0]["ok"] is False
+
+
+def test_a_firmly_held_cup_turned_toward_the_person_is_still_held(write_task):
+    """A rubbery cup (friction 3) does not slide in the fingers while handover turns the hand to face
+    the pull; Bullet keeps such persisting contacts' normals as they were made, so they fall behind
+    the turning hand. The grasp check asks afresh then: the cup is held all the way (nobody pulls,
+    so HANDOVER_TIMEOUT with the cup still in the hand), not reported as SLIPPED on the way."""
+    scene = write_task("""\
+        scene: s
+        objects:
+          - {name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2,
+             friction: 3.0, position_m: [0.5, 0.0]}
+        """, "scene.yaml")
+    for pull in ("[0, 1, 0]", "[0, -1, 0]"):  # the hand turns a quarter turn one way or the other
+        w = Watch()
+        r = run_task(bt_manip.load_task(write_task(f"""\
+            task: t
+            scene: {scene}
+            tree:
+              sequence:
+                - detect_object: {{target: cup, output: "{{cup}}"}}
+                - plan_grasp:    {{object: "{{cup}}", output: "{{grasps}}"}}
+                - approach:      {{grasp: "{{grasps}}", chosen: "{{grasp}}"}}
+                - close_gripper: {{}}
+                - lift:          {{height_m: 0.1}}
+                - handover:      {{grasp: "{{grasp}}", position_m: [0.45, 0.1, 0.85], pull_direction: {pull},
+                                   timeout_s: 0.5}}
+            """)), observers=[w])
+        assert r["exit_code"] == 1 and r["failure"]["reason"] == "HANDOVER_TIMEOUT", (pull, r["failure"])
+        assert r["failure"]["message"].endswith("still holding cup")
+        assert w.held_at_end
+        cup = r["objects"]["cup"]
+        assert cup["position_m"][2] > 0.8  # held out at the handover pose, 0.85 m up

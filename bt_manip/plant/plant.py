@@ -27,6 +27,30 @@ from .panda import FINGER_JOINTS, HAND_LINK, Panda
 from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
 
 
+#: Gap (m) up to which a fresh closest-point query counts a finger as touching a body.
+CONTACT_MARGIN_M = 0.001
+
+
+def _normals_along(points, axis: np.ndarray, robot: int) -> dict[int, float]:
+    """Per touched body, the contact normal (on the body, towards the finger) most along ``axis``."""
+    best: dict[int, float] = {}
+    for pt in points:
+        if pt[2] == robot:
+            continue
+        n = pt[7]
+        along = n[0] * axis[0] + n[1] * axis[1] + n[2] * axis[2]
+        if abs(along) > abs(best.get(pt[2], 0.0)):
+            best[pt[2]] = float(along)
+    return best
+
+
+def _squeezed(sides: list[dict[int, float]]) -> int | None:
+    """The body both fingers press from opposite sides along the closing axis, if any."""
+    both = sorted(b for b in set(sides[0]) & set(sides[1])
+                  if abs(sides[0][b]) > 0.5 and abs(sides[1][b]) > 0.5 and sides[0][b] * sides[1][b] < 0)
+    return both[0] if both else None
+
+
 @dataclass
 class PlantObject:
     name: str
@@ -310,19 +334,18 @@ class Plant:
         if not (pts[0] and pts[1]):
             return None  # (runs at every physics step; mostly no finger touches anything)
         y = quat_to_matrix(p.getLinkState(self.robot, HAND_LINK, physicsClientId=c)[5])[:, 1]
-        sides: list[dict[int, float]] = []
-        for link_pts in pts:
-            best: dict[int, float] = {}
-            for pt in link_pts:
-                if pt[2] == self.robot:
-                    continue
-                along = float(np.dot(pt[7], y))  # normal on the body, towards the finger
-                if abs(along) > abs(best.get(pt[2], 0.0)):
-                    best[pt[2]] = along
-            sides.append(best)
-        both = sorted(b for b in set(sides[0]) & set(sides[1])
-                      if abs(sides[0][b]) > 0.5 and abs(sides[1][b]) > 0.5 and sides[0][b] * sides[1][b] < 0)
-        return both[0] if both else None
+        sides = [_normals_along(link_pts, y, self.robot) for link_pts in pts]
+        both = _squeezed(sides)
+        if both is None and (touched := set(sides[0]) & set(sides[1])):
+            # Bullet keeps the normal of a contact point that persists as it was when the point was
+            # made: a hand that turns a firmly held object (rubbery, high friction: nothing slides)
+            # leaves the normals behind in the world, and past ~60 deg of turn they no longer lie
+            # along the closing axis (measured: a friction-3 cup "left the fingers" while handover
+            # turned it, 0.1 mm from where it sat in the hand). Before saying no, ask afresh.
+            fresh = [[pt for b in sorted(touched) for pt in p.getClosestPoints(
+                self.robot, b, CONTACT_MARGIN_M, linkIndexA=link, physicsClientId=c)] for link in FINGER_JOINTS]
+            both = _squeezed([_normals_along(link_pts, y, self.robot) for link_pts in fresh])
+        return both
 
     def grip_force_n(self) -> float:
         """Squeezing force: the finger motors' force when both fingers touch the same body."""
