@@ -5,7 +5,9 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
 1. **Force.** The wrist force (median-filtered, tared, with the held object's weight removed) is the
    external force on the hand. Above ``max_force_n`` the arm's impedance law takes over and the arm
    yields along the force (and the move it was making pauses); above 1.5 x ``max_force_n`` (never
-   above 150 N) a latched emergency stop. Yielding stays in force during an emergency stop.
+   above 150 N) a latched emergency stop. Yielding stays in force during an emergency stop. While
+   an object is held the law's virtual mass is at least twice the object's (its inertia, which the
+   wrist reads as force, must not drive the yield).
 2. **Collision.** Contact of any robot link with anything but the grasp target and the held object,
    or of a link other than the hand and fingers with the surface either rests on: a latched
    emergency stop naming the link, the body and the force.
@@ -88,6 +90,8 @@ REFRESH_S = 0.1
 #: a person may touch these (the force rules govern); anywhere else a touch is a collision, since
 #: the wrist sensor would not feel it.
 SENSED_LINKS = frozenset({HAND_LINK, FINGER_JOINTS[0], FINGER_JOINTS[1], TCP_LINK})
+#: The impedance law's virtual mass is at least this multiple of the held object's mass.
+LOAD_MASS_FACTOR = 2.0
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
 
@@ -179,6 +183,8 @@ class SafetyMonitor:
         if self.limits.impedance_stiffness_npm is not None:
             preset = ImpedanceParams(preset.mass_kg, self.limits.impedance_stiffness_npm, preset.damping_ratio)
         arm.impedance.set_params(preset)
+        self._impedance_preset = preset
+        self._load_mass_kg = 0.0
         self.link_names = arm.link_names()
         # Objects the robot may hold: the scene's objects that perception can see.
         self._object_bodies = {o.body for o in plant.objects.values() if getattr(o.spec, "perceived", True)}
@@ -264,6 +270,7 @@ class SafetyMonitor:
         if held is not None and held not in self._object_bodies:
             held = None  # only a scene object can be held: a bar between both fingertips is a collision
         self.held_body = held
+        self._fit_impedance(plant, held)
         force = self._external_force(plant, held)
         fn = math.sqrt(force.dot(force))  # np.linalg.norm(force), bit for bit
         self.external_force = force
@@ -326,6 +333,27 @@ class SafetyMonitor:
                     return 0.5 * (m[0] + m[1])
                 return float(m) if m is not None else float(o.mass_kg)
         return 0.0
+
+    def _fit_impedance(self, plant: "Plant", held: int | None) -> None:
+        """Keep the impedance law's virtual mass at least LOAD_MASS_FACTOR x the held object's.
+
+        The wrist reads a held object's inertia as force, and the yield it drives moves the object:
+        a loop whose gain is the load's mass over the law's, closed a few steps late (the median
+        filter, the servo). Above 1 it feeds on itself: a 2.75 kg box held by the compliant preset's
+        2 kg law shook along the fingers' pads at a growing amplitude (a period of 4 physics steps)
+        until the e-stop latched at 79.5 N in lift; a 3 kg box pushed by a person at 40 N/s went from
+        the 40 N limit to an e-stop at 60.7 N in 30 ms. With the law at twice the load's mass both
+        die out (peak 40.1 N in that push, the arm yielding 19 cm along it). A cup or a mug (up to
+        1 kg) leaves the preset's 2 kg as it is; the stiffness, and so the yield per newton, stays."""
+        m = self._payload_kg(plant, held) if held is not None else 0.0
+        if m == self._load_mass_kg:
+            return
+        self._load_mass_kg = m
+        base = self._impedance_preset
+        mass = max(base.mass_kg, LOAD_MASS_FACTOR * m)
+        imp = plant.arm.impedance
+        if mass != imp.m:
+            imp.set_params(ImpedanceParams(mass, base.stiffness_npm, base.damping_ratio))
 
     def _external_force(self, plant: "Plant", held: int | None) -> np.ndarray:
         """External force on the hand (N, world frame, as a force on the robot): the wrist reading,

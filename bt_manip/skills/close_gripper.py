@@ -2,11 +2,29 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pybullet as p
 from py_trees.common import Status
 from pydantic import Field
 
+from ..plant.panda import FINGER_JOINTS
 from ..spec.base import NodeSpec
 from .base import Skill
+
+#: Finger force (N) while closing, until both fingers touch the object. A finger that lands first
+#: (the hand a millimetre off the object's centre) pushes the object alone, with both motors through
+#: the fingers' coupling: at the full grip force a heavy box that cannot slide is jammed against the
+#: table and tips onto the finger, and the wrist reads 46-55 N (measured: a 40 N grip on a 0.5-3 kg
+#: box, whatever its mass) -- over the 50 N force limit before anything is held.
+CONTACT_FORCE_N = 5.0
+#: Speed (m/s) of the hand's centring move, toward the finger that touches, while the fingers close
+#: on at the contact force: an object too heavy to be pushed at that force is not pushed at all.
+CENTRE_SPEED_MPS = 0.01
+#: Longest centring move (m): a hand further off than this squeezes at the full force at once.
+CENTRE_MAX_M = 0.01
+#: The fingers count as stalled after this long (s) under CLOSING_STILL_MPS.
+STALL_S = 0.05
+CLOSING_STILL_MPS = 0.002
 
 
 class CloseGripperSpec(NodeSpec):
@@ -29,6 +47,12 @@ class CloseGripperSpec(NodeSpec):
 class CloseGripper(Skill):
     """Close with a force limit until the fingers stall on an object, then hold and watch for slip.
 
+    The fingers close at CONTACT_FORCE_N until both touch the object, and only then squeeze with
+    ``max_force_n``: a finger that lands first does not push the object with the full force. When
+    the object does not give way to that (heavy, or jammed) and the other finger stays short of it,
+    the hand moves toward the touching finger's side at CENTRE_SPEED_MPS (at most CENTRE_MAX_M)
+    until both touch.
+
     SUCCESS when both fingers touch the same object, have stopped, and the grip stays settled for
     ``hold_s`` (same object, opening within ``slip_width_m``); FAILURE with ``NO_CONTACT`` when the
     fingers close fully (or stall) without both touching an object, ``SLIPPED`` when an object that
@@ -39,7 +63,10 @@ class CloseGripper(Skill):
     def start(self) -> None:
         force = min(self.spec.max_force_n, self.ctx.safety.max_grip_force_n)
         self.force_n = force
-        self.plant.arm.set_gripper(0.0, force)
+        # Close at the contact force first; the full force once both fingers touch the object.
+        self.squeezing = force <= CONTACT_FORCE_N
+        self.centring = None  # the hand's centring move, while one finger touches
+        self.plant.arm.set_gripper(0.0, min(force, CONTACT_FORCE_N))
         self.t0 = self.active_now()
         self.last_width = self.plant.arm.gripper_width()
         self.still_s = 0.0
@@ -57,6 +84,10 @@ class CloseGripper(Skill):
         speed = abs(width - self.last_width) / dt
         self.last_width, self.t_last = width, now
         body = self.plant.grasped_body()
+        if self.held is None:
+            self.still_s = self.still_s + dt if speed < CLOSING_STILL_MPS else 0.0
+        if not self.squeezing:
+            self._contact_stage(body)
         grip = self.plant.grip_force_n()
         if self.held is not None:
             name = self.plant.body_name(self.held)
@@ -72,7 +103,6 @@ class CloseGripper(Skill):
                 return Status.SUCCESS
             return Status.RUNNING
         self.feedback_message = f"closing [grip {grip:.1f}/{self.force_n:.1f} N, width {width:.4f} m]"
-        self.still_s = self.still_s + dt if speed < 0.002 else 0.0
         if body is not None:
             self.touched = body
         if width <= self.spec.min_width_m:
@@ -80,6 +110,10 @@ class CloseGripper(Skill):
                 return self.fail("SLIPPED", f"{self.plant.body_name(self.touched)} was between the fingers and "
                                  f"squeezed out (closed to {width * 1000:.1f} mm)")
             return self.fail("NO_CONTACT", f"closed to {width * 1000:.1f} mm without holding an object")
+        if not self.squeezing:
+            if self.active_now() - self.t0 > self.spec.timeout_s:
+                return self.fail("TIMEOUT", f"still closing after {self.spec.timeout_s:.1f} s (width {width * 1000:.1f} mm)")
+            return Status.RUNNING
         if self.still_s >= 0.1:
             if body is not None:
                 self.held, self.hold_width, self.hold_t0 = body, width, now
@@ -90,3 +124,49 @@ class CloseGripper(Skill):
         if self.active_now() - self.t0 > self.spec.timeout_s:
             return self.fail("TIMEOUT", f"still closing after {self.spec.timeout_s:.1f} s (width {width * 1000:.1f} mm)")
         return Status.RUNNING
+
+    def _contact_stage(self, body) -> None:
+        """Closing at the contact force: squeeze once both fingers touch the same object; while one
+        finger alone touches and the fingers have stalled (the object does not give way), move the
+        hand toward that finger's side, so that the other finger closes on the object; when there is
+        nothing to centre on, or the centring move ends without a grasp, close at the full force."""
+        arm = self.plant.arm
+        if body is not None:
+            self._squeeze()
+            return
+        stalled = self.still_s >= STALL_S
+        if self.centring is not None:
+            if self.centring.state != "running":
+                self._squeeze()
+            return
+        if not stalled:
+            return
+        left, right = self.plant.finger_contacts()
+        if bool(left) == bool(right):  # both touch something, or neither: nothing to centre on
+            self._squeeze()
+            return
+        c = self.plant.client
+        touching = FINGER_JOINTS[0] if left else FINGER_JOINTS[1]
+        other = FINGER_JOINTS[1] if left else FINGER_JOINTS[0]
+        pa = np.array(p.getLinkState(arm.body, touching, physicsClientId=c)[0])
+        pb = np.array(p.getLinkState(arm.body, other, physicsClientId=c)[0])
+        axis = pa - pb
+        n = float(np.linalg.norm(axis))
+        if n < 1e-6:
+            self._squeeze()
+            return
+        # The other finger is at most the opening away from the object: half of it centres the hand.
+        goal = arm.cmd_pos + axis / n * min(0.5 * arm.gripper_width(), CENTRE_MAX_M)
+        self.centring = arm.move_to(goal, arm.cmd_orn, CENTRE_SPEED_MPS)
+
+    def _squeeze(self) -> None:
+        arm = self.plant.arm
+        if self.centring is not None and self.centring.state == "running":
+            arm.cancel()
+        self.squeezing = True
+        self.still_s = 0.0
+        arm.set_gripper(0.0, self.force_n)
+
+    def cancel(self) -> None:
+        if self.plant is not None and getattr(self, "centring", None) is not None and self.centring.state == "running":
+            self.plant.arm.cancel()
