@@ -19,7 +19,7 @@ _UNITS = {"_m": "m", "_mps": "m/s", "_mps2": "m/s^2", "_n": "N", "_nm": "N m", "
 _STATUSES = {"SUCCESS", "FAILURE", "RUNNING", "INVALID"}
 _REASON_IN_DOC = re.compile(r"``([A-Z][A-Z0-9_]{2,})``")
 #: Reasons the framework itself produces (the Safety wrapper, timeouts, failure leaves).
-FRAMEWORK_REASONS = {"ESTOP", "HUMAN_BLOCKING", "TIMEOUT", "FAILURE"}
+FRAMEWORK_REASONS = {"ESTOP", "HUMAN_BLOCKING", "BLOCKED", "TIMEOUT", "FAILURE"}
 
 
 def doc_reasons(doc: str) -> list[str]:

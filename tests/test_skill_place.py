@@ -111,7 +111,7 @@ PAD_TOP_Z = TABLE_Z + 0.03
 SPOT = (0.5, -0.15)
 
 
-def run_onto_pad(write_task, stiffness_npm: float) -> tuple[dict, Release]:
+def run_onto_pad(write_task, stiffness_npm: float, safety: str = "max_force_n: 40") -> tuple[dict, Release]:
     write_task(PAD_URDF % stiffness_npm, "pad.urdf")
     s = scene(write_task,
               "{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, "
@@ -127,7 +127,7 @@ def run_onto_pad(write_task, stiffness_npm: float) -> tuple[dict, Release]:
         - lift:          {height_m: 0.08}
         - transport:     {grasp: "{grasp}", position_m: [%s, %s], hover_m: 0.08}
         - place:         {grasp: "{grasp}"}
-        """ % SPOT, extra="safety: {max_force_n: 40}\n"), observers=[watch])
+        """ % SPOT, extra=f"safety: {{{safety}}}\n"), observers=[watch])
     return r, watch
 
 
@@ -166,3 +166,20 @@ def test_place_tracking_when_an_unseen_foam_pad_pushes_back_past_the_force_limit
     cup = r["objects"]["cup"]  # standing on the pad, sunk into it a little
     assert abs(cup["position_m"][0] - SPOT[0]) < 0.01 and abs(cup["position_m"][1] - SPOT[1]) < 0.01
     assert PAD_TOP_Z - 0.015 < cup["position_m"][2] - 0.05 < PAD_TOP_Z and tilt_deg(cup) < 3
+
+
+def test_blocked_when_the_arm_keeps_yielding_to_the_pad_longer_than_the_patience(write_task):
+    """The stiff impedance preset against the same 5000 N/m pad: the arm yields and stays yielding
+    (it does not spring back as the compliant preset does), so the protective stop lasts. Past the
+    task's patience (1 s here) the place fails with BLOCKED, naming the force limit; no person is
+    in the scene, so it is not HUMAN_BLOCKING, and no e-stop: the force stays under 1.5 x 40 N."""
+    r, _ = run_onto_pad(write_task, 5000, "max_force_n: 40, impedance: stiff, human_patience_s: 1.0")
+    assert r["exit_code"] == 1 and reasons(r) == [("place", "BLOCKED")], r["failure"]
+    m = r["failure"]["message"]
+    assert m.startswith("yielding to a force above 40 N for 1.0 s, longer than the patience of 1.0 s"), m
+    s = r["safety"]
+    assert not s["estop"] and s["peak_force_n"] < 60.0
+    kinds = [(e["kind"], e["cause"]) for e in s["events"]]
+    assert ("compliance", "force") in kinds and ("protective_stop", "force") in kinds, kinds
+    cup = r["objects"]["cup"]  # still held above the pad
+    assert cup["position_m"][2] - 0.05 > PAD_TOP_Z - 0.005 and tilt_deg(cup) < 3

@@ -5,7 +5,8 @@ Tick rules:
 * SUCCESS when the wrapped motion succeeds and no emergency stop is latched.
 * FAILURE with reason ``ESTOP`` as soon as an emergency stop is latched (the child is halted and
   not ticked again); FAILURE with ``HUMAN_BLOCKING`` when a protective stop for a person has lasted
-  longer than the task's ``human_patience_s`` while the child runs (the child is halted);
+  longer than the task's ``human_patience_s`` while the child runs (the child is halted), and with
+  ``BLOCKED`` when the arm has been yielding that long to a force above the force limit;
   otherwise FAILURE with the child's own reason.
 * RUNNING while the child runs (also while a protective stop holds the arm).
 
@@ -96,9 +97,18 @@ class Safety(py_trees.decorators.Decorator):
             return
         patience = m.limits.human_patience_s if m is not None else 0.0
         if (m is not None and self.decorated.status == Status.RUNNING and m.stop_run_s > patience):
-            yield from self._fail(
-                "HUMAN_BLOCKING", f"protective stop for {m.stop_run_s:.1f} s, longer than the patience "
-                f"of {patience:.1f} s (person at {m.human_distance_m if m.human_distance_m is not None else float('nan'):.3f} m)")
+            if getattr(m, "_stop_cause", "human_distance") == "force":
+                # No person: the arm has been yielding to a push above the force limit all along.
+                yield from self._fail(
+                    "BLOCKED", f"yielding to a force above {m.limits.compliance_force_n:.0f} N for "
+                    f"{m.stop_run_s:.1f} s, longer than the patience of {patience:.1f} s (wrist force "
+                    f"{m.force_n:.1f} N)")
+            else:
+                d = m.human_distance_m
+                where = f"person at {d:.3f} m" if d is not None else "no person in view now"
+                yield from self._fail(
+                    "HUMAN_BLOCKING", f"protective stop for {m.stop_run_s:.1f} s, longer than the patience "
+                    f"of {patience:.1f} s ({where})")
             return
         yield from super().tick()
 

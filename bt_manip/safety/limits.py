@@ -87,7 +87,8 @@ class SafetySpec(Spec):
         "S_p = S_h + S_r + S_s + C + Z_d + Z_r (never looser than 'linear').")
     human_patience_s: float = Field(
         30.0, gt=0, le=3600, description="A protective stop lasting longer than this fails the "
-        "running motion with HUMAN_BLOCKING (s).")
+        "running motion with HUMAN_BLOCKING (a person too close) or BLOCKED (the arm yielding to a "
+        "force above the force limit all that time) (s).")
     impedance: Literal["compliant", "stiff"] = Field(
         "compliant", description="Impedance preset used when the force limit makes the arm yield.")
     impedance_stiffness_npm: tuple[float, float, float] | None = Field(
