@@ -69,6 +69,7 @@ def _type_name(ann: Any) -> str:
 def describe_kind(nt: NodeType) -> dict:
     fields = []
     bb = nt.spec.bb_fields()
+    bb_types = nt.spec.bb_types()
     for fname, info in nt.spec.model_fields.items():
         if fname in nt.spec.node_fields:
             many = typing.get_origin(info.annotation) in (tuple, list)
@@ -81,11 +82,13 @@ def describe_kind(nt: NodeType) -> dict:
             default = info.default_factory()
         fields.append({
             "name": fname,
-            "type": "blackboard key" if fname in bb else _type_name(info.annotation),
+            "type": (f"blackboard key ({' | '.join(bb_types[fname])})" if fname in bb
+                     else _type_name(info.annotation)),
             "unit": unit_of(fname),
             "required": info.is_required(),
             "default": default,
             "blackboard": bb.get(fname),
+            "value_type": " | ".join(bb_types[fname]) if fname in bb else None,
             "description": info.description or "",
         })
     return {

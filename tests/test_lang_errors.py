@@ -80,6 +80,33 @@ CASES = {
         ["{d}/t.yaml:2:29: safety.max_tcp_speed_mps: 1.5 loosens the safety limit max_tcp_speed_mps; the largest "
          "value allowed is 1.0 m/s"],
     ),
+    # blackboard value types: what a key's writer produces must be what its reader takes
+    "bb_type_ranked_list_for_one_grasp": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   '    - detect_object: {target: cup, output: "{cup}"}\n'
+                   '    - plan_grasp: {object: "{cup}", output: "{grasps}"}\n'
+                   '    - approach: {grasp: "{grasps}"}\n'
+                   "    - close_gripper: {max_force_n: 20}\n"
+                   '    - transport: {grasp: "{grasps}", position_m: [0.5, 0.1]}\n'},
+        ["{d}/t.yaml:9:26: tree.sequence[4].transport.grasp: '{{grasps}}' is plan_grasp's ranked list of grasps "
+         "(list[Grasp], written by tree.sequence[1].plan_grasp.output); transport.grasp needs one grasp (Grasp): "
+         "use approach's `chosen` key (approach: {{grasp: \"{{grasps}}\", chosen: \"{{grasp}}\"}}, then read \"{{grasp}}\")"],
+    ),
+    "bb_type_estimate_for_grasp": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   '    - detect_object: {target: cup, output: "{cup}"}\n'
+                   '    - approach: {grasp: "{cup}"}\n'},
+        ["{d}/t.yaml:6:25: tree.sequence[1].approach.grasp: '{{cup}}' is detect_object's object estimate "
+         "(ObjectEstimate, written by tree.sequence[0].detect_object.output); approach.grasp needs one grasp (Grasp) "
+         "or a ranked list of grasps (list[Grasp]): use plan_grasp's `output` key or approach's `chosen` key"],
+    ),
+    "bb_type_number_for_estimate": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\nblackboard: {{n: 3}}\ntree:\n"
+                   '  plan_grasp: {object: "{n}", output: "{grasps}"}\n'},
+        ["{d}/t.yaml:5:24: tree.plan_grasp.object: the task's blackboard sets '{{n}}' to 3 (a number); "
+         "plan_grasp.object needs an object estimate (ObjectEstimate): use detect_object's `output` key instead "
+         "of a value under 'blackboard:'"],
+    ),
     "everything_in_one_pass": (
         {"t.yaml": textwrap.dedent("""\
             task: a

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pydantic import Field
 
 from ..plant.panda import FINGER_MAX_M
-from ..spec.base import BBRead, BBWrite, NodeSpec
+from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
 from .motion import MotionSkill
 from .types import Grasp
 
@@ -13,8 +13,8 @@ from .types import Grasp
 class ApproachSpec(NodeSpec):
     """Move to the best reachable grasp in ``grasp`` (a grasp or a ranked list)."""
 
-    grasp: BBRead = Field(..., description="Blackboard key holding a Grasp or a ranked list of them.")
-    chosen: BBWrite | None = Field(None, description="Blackboard key that receives the grasp taken "
+    grasp: BBReadOf("Grasp", "list[Grasp]") = Field(..., description="Blackboard key holding a Grasp or a ranked list of them.")
+    chosen: BBWriteOf("Grasp") | None = Field(None, description="Blackboard key that receives the grasp taken "
                                    "(transport and place read it).")
     standoff_m: float = Field(0.10, ge=0.02, le=0.30, description="Distance of the pre-grasp pose before the grasp (m).")
     speed_mps: float = Field(0.25, gt=0, le=1.0, description="Speed to the pre-grasp pose (m/s).")

@@ -9,7 +9,7 @@ from pydantic import Field, model_validator
 
 from ..errors import did_you_mean
 from ..plant.scene import CATEGORY_MODELS
-from ..spec.base import BBWrite, NodeSpec
+from ..spec.base import BBWriteOf, NodeSpec
 from .base import Skill
 from .types import ObjectEstimate
 
@@ -23,7 +23,7 @@ class DetectObjectSpec(NodeSpec):
     object_class: Literal["any", "cup", "bottle", "can", "cylinder", "box", "mug", "object"] | None = Field(
         None, description="Find any object of this class ('any': every pickable class) that is "
         "not already inside a container; the one seen best is chosen.")
-    output: BBWrite = Field(..., description="Blackboard key that receives the estimate.")
+    output: BBWriteOf("ObjectEstimate") = Field(..., description="Blackboard key that receives the estimate.")
     max_uncertainty_m: float = Field(0.01, gt=0, le=0.1, description="Estimates less certain than this "
                                      "(horizontal position, m) are refused as UNCERTAIN.")
 

@@ -9,7 +9,7 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field, field_validator
 
-from ..spec.base import BBRead, NodeSpec
+from ..spec.base import BBReadOf, NodeSpec
 from .base import Skill
 from ..plant.geometry import quat_to_matrix
 from .carry import object_bottom, tcp_for_object, wrap
@@ -21,7 +21,7 @@ G = 9.81
 class HandoverSpec(NodeSpec):
     """Carry the object held with ``grasp`` to ``position_m``, hold still, release on the person's pull."""
 
-    grasp: BBRead = Field(..., description="Blackboard key of the grasp the object was taken with.")
+    grasp: BBReadOf("Grasp") = Field(..., description="Blackboard key of the grasp the object was taken with.")
     position_m: tuple[float, float, float] = Field(..., description="Where to offer the object: its bottom "
                                                    "centre (world, m), in front of the person's hand.")
     pull_direction: tuple[float, float, float] = Field(..., description="Direction the person pulls in "

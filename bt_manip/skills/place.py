@@ -6,7 +6,7 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
-from ..spec.base import BBRead, NodeSpec
+from ..spec.base import BBReadOf, NodeSpec
 from .base import Skill
 from .carry import object_bottom, tcp_for_object
 from .types import Grasp, PlaceTarget
@@ -15,8 +15,8 @@ from .types import Grasp, PlaceTarget
 class PlaceSpec(NodeSpec):
     """Lower the object held with ``grasp`` onto a surface and open the gripper."""
 
-    grasp: BBRead = Field(..., description="Blackboard key of the grasp the object was taken with.")
-    target: BBRead | None = Field(None, description="Blackboard key of a PlaceTarget (its surface height); "
+    grasp: BBReadOf("Grasp") = Field(..., description="Blackboard key of the grasp the object was taken with.")
+    target: BBReadOf("PlaceTarget") | None = Field(None, description="Blackboard key of a PlaceTarget (its surface height); "
                                   "default: the surface the object was picked from.")
     surface_z_m: float | None = Field(None, gt=0, le=2.0, description="Surface height (m), instead of a target.")
     approach_speed_mps: float = Field(0.05, gt=0, le=0.2, description="Speed down to 1 cm above the surface (m/s).")

@@ -8,7 +8,7 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
-from ..spec.base import BBRead, BBWrite, NodeSpec
+from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
 from .base import Skill
 from .types import ObjectEstimate
 
@@ -16,8 +16,8 @@ from .types import ObjectEstimate
 class PlanGraspSpec(NodeSpec):
     """Plan grasps for the object in ``object`` and write the ranked list, best first, to ``output``."""
 
-    object: BBRead = Field(..., description="Blackboard key holding an ObjectEstimate.")
-    output: BBWrite = Field(..., description="Blackboard key that receives the ranked grasp list.")
+    object: BBReadOf("ObjectEstimate") = Field(..., description="Blackboard key holding an ObjectEstimate.")
+    output: BBWriteOf("list[Grasp]") = Field(..., description="Blackboard key that receives the ranked grasp list.")
     planner: Literal["force_closure", "heuristic"] = Field(
         "force_closure", description="force_closure: friction-cone quality, collisions and IK; "
         "heuristic: the shortest graspable dimension (the baseline).")

@@ -10,7 +10,7 @@ from pydantic import Field
 
 from ..errors import did_you_mean
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
-from ..spec.base import BBRead, BBWrite, NodeSpec
+from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
 from .base import Skill
 from .types import ObjectEstimate, PlaceTarget
 
@@ -23,9 +23,9 @@ class PlanPlaceSpec(NodeSpec):
     """Choose where in ``container`` to put the object in ``object``; write a PlaceTarget to ``output``."""
 
     container: str = Field(..., description="Name of the container object in the scene (a tray).")
-    object: BBRead = Field(..., description="Blackboard key of the ObjectEstimate of the object to put there.")
-    grasp: BBRead = Field(..., description="Blackboard key of the grasp it is held with (where the fingers are).")
-    output: BBWrite = Field(..., description="Blackboard key that receives the PlaceTarget.")
+    object: BBReadOf("ObjectEstimate") = Field(..., description="Blackboard key of the ObjectEstimate of the object to put there.")
+    grasp: BBReadOf("Grasp") = Field(..., description="Blackboard key of the grasp it is held with (where the fingers are).")
+    output: BBWriteOf("PlaceTarget") = Field(..., description="Blackboard key that receives the PlaceTarget.")
     clearance_m: float = Field(0.012, ge=0.0, le=0.1, description="Free gap kept to walls and to other objects (m).")
     grid_m: float = Field(0.01, gt=0.002, le=0.05, description="Spacing of the candidate spots (m).")
 

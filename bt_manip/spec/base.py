@@ -28,9 +28,24 @@ class Spec(BaseModel):
 
 @dataclass(frozen=True)
 class BB:
-    """Field marker: the field names a blackboard key that the node reads or writes."""
+    """Field marker: the field names a blackboard key that the node reads or writes.
+
+    ``types`` are value types by name: for a read, the types the node accepts; for a write, the
+    one type it produces. ``"any"`` is not checked. The loader checks at load time that every read
+    of a key accepts what the key's writers produce (:data:`VALUE_TYPES` names the known ones).
+    """
 
     access: Literal["read", "write"]
+    types: tuple[str, ...] = ("any",)
+
+
+#: Value types passed between skills on the blackboard: name -> what it is, in words.
+VALUE_TYPES: dict[str, str] = {
+    "ObjectEstimate": "object estimate",
+    "list[Grasp]": "ranked list of grasps",
+    "Grasp": "grasp",
+    "PlaceTarget": "place target",
+}
 
 
 def _bb_markers(metadata: list, annotation: Any) -> Iterator[BB]:
@@ -51,6 +66,17 @@ def _bb_markers(metadata: list, annotation: Any) -> Iterator[BB]:
 BBRead = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("read")]
 #: A field holding ``"{key}"`` that the node writes.
 BBWrite = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("write")]
+
+
+def BBReadOf(*types: str) -> Any:
+    """A field holding ``"{key}"`` that the node reads, accepting values of these types only:
+    ``grasp: BBReadOf("Grasp", "list[Grasp]")``."""
+    return Annotated[str, Field(pattern=BB_REF_PATTERN), BB("read", tuple(types) or ("any",))]
+
+
+def BBWriteOf(type_: str) -> Any:
+    """A field holding ``"{key}"`` that the node writes a value of type ``type_`` to."""
+    return Annotated[str, Field(pattern=BB_REF_PATTERN), BB("write", (type_,))]
 
 
 def bb_key(ref: str) -> str:
@@ -109,6 +135,15 @@ class NodeSpec(Spec):
         for fname, info in cls.model_fields.items():
             for meta in _bb_markers(info.metadata, info.annotation):
                 out[fname] = meta.access
+        return out
+
+    @classmethod
+    def bb_types(cls) -> dict[str, tuple[str, ...]]:
+        """Field name -> value types: accepted (a read field) or produced (a write field, one)."""
+        out = {}
+        for fname, info in cls.model_fields.items():
+            for meta in _bb_markers(info.metadata, info.annotation):
+                out[fname] = meta.types
         return out
 
     def bb_reads(self) -> dict[str, str]:

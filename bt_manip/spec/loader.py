@@ -28,7 +28,7 @@ from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, NodeSpec, bb_key
+from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
     USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
@@ -304,11 +304,97 @@ def _show_key(node: NodeSpec, fname: str, key: str) -> str:
     return shown
 
 
-def check_blackboard(tree: NodeSpec, initial: set[str]) -> list[Diagnostic]:
-    """Every key a node reads must be written by an earlier node (depth-first, tick order)."""
+def _noun(t: str) -> str:
+    return VALUE_TYPES.get(t, t)
+
+
+def _with_article(t: str) -> str:
+    noun = _noun(t)
+    if t == "Grasp":
+        return "one grasp (Grasp)"
+    return ("an " if noun[:1] in "aeiou" else "a ") + f"{noun} ({t})"
+
+
+def _needs(accepts: tuple[str, ...]) -> str:
+    return " or ".join(_with_article(t) for t in accepts)
+
+
+def _initial_kind(value: Any) -> str | None:
+    """What a value from the task's ``blackboard:`` clearly is, when no skill could take it as one
+    of the declared types (a number, text, ...); None for a mapping (not judged)."""
+    if isinstance(value, bool):
+        return "true/false"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "text"
+    if value is None:
+        return "null"
+    if isinstance(value, list):
+        return "a list"
+    return None
+
+
+def _initial_fits(value: Any, accepts: tuple[str, ...]) -> bool:
+    if isinstance(value, dict):
+        return True
+    if isinstance(value, list):
+        return any(t.startswith("list[") for t in accepts) and all(isinstance(v, dict) for v in value)
+    return False
+
+
+def _producers(registry: Registry | None, accepts: tuple[str, ...], have: str | None = None) -> list[str]:
+    """'kind's `field` key' for every node kind whose write field produces one of ``accepts``; the
+    kinds that read a value of type ``have`` (what the key holds now) first."""
+    if registry is None:
+        return []
     out = []
+    for kind in registry.kinds():
+        model = registry.get(kind).spec
+        fields, types = model.bb_fields(), model.bb_types()
+        reads_have = any(a == "read" and have in types.get(f, ()) for f, a in fields.items())
+        for f, a in fields.items():
+            if a == "write" and types.get(f, ("any",))[0] in accepts:
+                out.append((not reads_have, f"{kind}'s `{f}` key"))
+    return [text for _, text in sorted(out)]
+
+
+def _type_mismatch(node: NodeSpec, fname: str, key: str, accepts: tuple[str, ...],
+                   writers: list[tuple[NodeSpec, str, str]], initial: dict[str, Any],
+                   registry: Registry | None) -> str | None:
+    """The message for a read of ``key`` whose writers produce a type the reader does not accept."""
+    shown = _show_key(node, fname, key)
+    reader = f"{node.kind}.{fname} needs {_needs(accepts)}"
+    def fix(have: str | None) -> str:
+        makers = _producers(registry, accepts, have)
+        return f": use {' or '.join(makers)}" if makers else ""
+
+    for w, wf, t in writers:
+        if t == "any" or t in accepts:
+            continue
+        hint = fix(t)
+        if t == "list[Grasp]" and "Grasp" in accepts:
+            ref = getattr(w, wf, None) or f"{{{key}}}"
+            hint = (f": use approach's `chosen` key (approach: {{grasp: \"{ref}\", chosen: \"{{grasp}}\"}}, "
+                    f"then read \"{{grasp}}\")")
+        return f"{shown} is {w.kind}'s {_noun(t)} ({t}, written by {w.path}.{wf}); {reader}{hint}"
+    if key in initial and not _initial_fits(initial[key], accepts):
+        what = _initial_kind(initial[key]) or type(initial[key]).__name__
+        return (f"the task's blackboard sets {shown} to {_short(initial[key])} ({what}); {reader}{fix(None)} "
+                "instead of a value under 'blackboard:'")
+    return None
+
+
+def check_blackboard(tree: NodeSpec, initial: set[str] | dict[str, Any],
+                     registry: Registry | None = None) -> list[Diagnostic]:
+    """Every key a node reads must be written by an earlier node (depth-first, tick order), and
+    hold a value of a type the reader accepts (see :class:`bt_manip.spec.base.BB`)."""
+    out = []
+    values = dict(initial) if isinstance(initial, dict) else {}
     written = set(initial)
+    writers: dict[str, list[tuple[NodeSpec, str, str]]] = {}
     for node in tree.walk():
+        types = {} if isinstance(node, Broken) else node.bb_types()
         for fname, key in node.bb_reads().items():
             if key not in written:
                 scope = key.rsplit("/", 1)[0] + "/" if "/" in key else ""
@@ -316,7 +402,16 @@ def check_blackboard(tree: NodeSpec, initial: set[str]) -> list[Diagnostic]:
                 hint = did_you_mean(f"{{{key[len(scope):]}}}", [f"{{{k}}}" for k in local])
                 out.append(_field_diag(node, fname, f"reads blackboard key {_show_key(node, fname, key)} that no "
                                                     f"earlier node writes{hint}"))
-        written.update(node.bb_writes().values())
+                continue
+            accepts = types.get(fname, ("any",))
+            if "any" in accepts:
+                continue
+            message = _type_mismatch(node, fname, key, accepts, writers.get(key, []), values, registry)
+            if message:
+                out.append(_field_diag(node, fname, message))
+        for fname, key in node.bb_writes().items():
+            written.add(key)
+            writers.setdefault(key, []).append((node, fname, types.get(fname, ("any",))[0]))
     return out
 
 
@@ -420,7 +515,7 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
     criteria = [p.criterion(c, doc, ("success", i)) for i, c in enumerate(success)]
     initial = dict(getattr(header, "blackboard", {}) or {})
     if tree is not None:
-        p.add_all(check_blackboard(tree, set(initial)))
+        p.add_all(check_blackboard(tree, initial, registry))
         check = TaskCheck(safety, {o.name for o in scene.spec.objects} if scene else None, scene,
                           initial, _writers(tree), _task_reasons(tree, registry), registry)
         for node in tree.walk():
