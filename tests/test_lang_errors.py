@@ -186,3 +186,37 @@ def test_deep_nesting_and_bad_characters(tmp_path, capsys):
     assert f"error: {deep}:1:1: nesting too deep to read (more than 200 levels); refused" in err
     assert f"error: {nul}:4:3: character #x0000 is not allowed in YAML" in err
     assert "internal error" not in err
+
+
+@pytest.mark.parametrize("reader", ["plan_grasp", "approach"])
+def test_key_written_in_a_branch_not_taken_is_a_clean_no_value_failure(reader, tmp_path, capsys):
+    # validation accepts it (a selector branch writes the key before the read in tick order); at run
+    # time the branch is skipped: the reader fails with NO_VALUE naming the task's key, no traceback
+    read = ('- plan_grasp: {object: "{cup}", output: "{grasps}"}' if reader == "plan_grasp"
+            else '- approach: {grasp: "{grasps}"}')
+    p = tmp_path / "t.yaml"
+    p.write_text(textwrap.dedent(f"""\
+        task: a
+        scene: {SIM}/table_cup.yaml
+        tree:
+          sequence:
+            - selector:
+                - success
+                - sequence:
+                    - detect_object: {{target: cup, output: "{{cup}}"}}
+                    - plan_grasp: {{object: "{{cup}}", output: "{{grasps}}"}}
+            {read}
+        """))
+    assert main(["validate", str(p)]) == 0
+    report = tmp_path / "r.json"
+    code = main(["run", str(p), "--no-log", "--report", str(report)])
+    out, err = capsys.readouterr()
+    assert code == 1 and "Traceback" not in out + err and "exception" not in out
+    import json
+
+    f = json.loads(report.read_text())["failure"]
+    key = "{cup}" if reader == "plan_grasp" else "{grasps}"
+    field = "object" if reader == "plan_grasp" else "grasp"
+    assert f["reason"] == "NO_VALUE" and f["node"] == "tree.sequence[1]." + reader, f
+    assert f["message"].startswith(f"blackboard key '{key}' has not been written yet: {reader}.{field} reads it"), f
+    assert "/bt" not in f["message"]

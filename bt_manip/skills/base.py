@@ -25,6 +25,13 @@ class SetupError(RuntimeError):
     """A node cannot run in this configuration (for example a skill in a task without a scene)."""
 
 
+class NoValue(KeyError):
+    """A skill read a blackboard key that nothing has written yet; the skill fails with ``NO_VALUE``."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
 class Skill(py_trees.behaviour.Behaviour):
     """Base class for leaves. Subclasses implement :meth:`start` and :meth:`poll`."""
 
@@ -57,10 +64,19 @@ class Skill(py_trees.behaviour.Behaviour):
     def initialise(self) -> None:
         self.reason = None
         self.feedback_message = ""
-        self.start()
+        self._no_value: str | None = None
+        try:
+            self.start()
+        except NoValue as exc:  # reported as a FAILURE by update(), on this same tick
+            self._no_value = str(exc)
 
     def update(self) -> Status:
-        return self.poll()
+        if getattr(self, "_no_value", None):
+            return self.fail("NO_VALUE", self._no_value)
+        try:
+            return self.poll()
+        except NoValue as exc:
+            return self.fail("NO_VALUE", str(exc))
 
     def terminate(self, new_status: Status) -> None:
         # Only a skill interrupted while it runs cancels. A finished skill is also stopped with
@@ -89,9 +105,14 @@ class Skill(py_trees.behaviour.Behaviour):
         return self.clock.active_now() if self.clock is not None else 0.0
 
     def read(self, field: str) -> Any:
+        """The value of the key in ``field``; :class:`NoValue` (the skill fails with ``NO_VALUE``)
+        when nothing has written it yet, as when the branch of a selector that writes it did not run."""
         key = self._keys[field]
         if not self.bb.exists(key):
-            raise KeyError(f"blackboard key '{key}' has not been written yet")
+            written = getattr(self.spec, field, None)
+            shown = written if isinstance(written, str) else key.rsplit("/", 1)[-1]
+            raise NoValue(f"blackboard key '{shown}' has not been written yet: {self.ctx.kind}.{field} reads it, "
+                          "but no node that writes it has run (is it written in a branch that did not run?)")
         return self.bb.get(key)
 
     def write(self, field: str, value: Any) -> None:
