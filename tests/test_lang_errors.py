@@ -107,6 +107,16 @@ CASES = {
          "plan_grasp.object needs an object estimate (ObjectEstimate): use detect_object's `output` key instead "
          "of a value under 'blackboard:'"],
     ),
+    "criterion_objects_not_in_scene": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree: success\nsuccess:\n"
+                   "  - all_in_container: {container: tray, objects: [bottle, cupp]}\n"},
+        [f"{{d}}/t.yaml:5:35: success[0].all_in_container.container: no object 'tray' in scene {SIM}/table_cup.yaml; "
+         "objects: cup",
+         f"{{d}}/t.yaml:5:51: success[0].all_in_container.objects[0]: no object 'bottle' in scene {SIM}/table_cup.yaml; "
+         "objects: cup",
+         f"{{d}}/t.yaml:5:59: success[0].all_in_container.objects[1]: no object 'cupp' in scene {SIM}/table_cup.yaml "
+         "(did you mean 'cup'?); objects: cup"],
+    ),
     "everything_in_one_pass": (
         {"t.yaml": textwrap.dedent("""\
             task: a
@@ -220,3 +230,29 @@ def test_key_written_in_a_branch_not_taken_is_a_clean_no_value_failure(reader, t
     assert f["reason"] == "NO_VALUE" and f["node"] == "tree.sequence[1]." + reader, f
     assert f["message"].startswith(f"blackboard key '{key}' has not been written yet: {reader}.{field} reads it"), f
     assert "/bt" not in f["message"]
+
+
+@pytest.mark.parametrize("command", ["run", "eval"])
+def test_scene_override_checked_before_anything_runs(command, tmp_path, monkeypatch, capsys):
+    # the task is valid on its own scene; on the scene given with --scene its detect_object target
+    # and its criterion's container do not exist: exit 2 before the first tick (no report, no runs/)
+    p = tmp_path / "t.yaml"
+    p.write_text(f"task: a\nscene: {SIM}/table_clear.yaml\ntree:\n"
+                 '  detect_object: {target: box, output: "{box}"}\n'
+                 "success:\n  - all_in_container: {container: tray}\n")
+    assert main(["validate", str(p)]) == 0
+    monkeypatch.chdir(tmp_path)
+    report = tmp_path / "r.json"
+    other = SIM / "table_cup.yaml"
+    args = ["run", str(p)] if command == "run" else ["eval", str(p), "-n", "2", "-j", "1", "--quiet"]
+    code = main(args + ["--scene", str(other), "--report", str(report)])
+    out, err = capsys.readouterr()
+    assert code == 2, err
+    assert err.splitlines()[-2:] == [
+        f"error: {p}:4:27: tree.detect_object.target: no object 'box' in the scene; objects: cup",
+        f"error: {p}:6:35: success[0].all_in_container.container: no object 'tray' in scene {other}; objects: cup"]
+    assert "Traceback" not in err and "internal error" not in err
+    assert not report.exists() and not (tmp_path / "runs").exists()
+    assert main(args + ["--scene", str(tmp_path / "nope.yaml")]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"error: --scene: scene file not found: {tmp_path / 'nope.yaml'} (tried {tmp_path / 'nope.yaml'})")

@@ -54,6 +54,9 @@ def _terminated(signum, frame) -> None:
 def main(args) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, _terminated)
+    from ..spec.loader import load_task
+
+    load_task(args.task, scene=args.scene)  # bad input (also against --scene) is exit 2 before any episode
     report = evaluate(
         args.task, args.episodes, seed=args.seed, workers=args.workers, scene=args.scene,
         backend=args.backend, address=args.address, record=args.record, record_dir=args.record_dir,

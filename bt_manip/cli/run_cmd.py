@@ -52,7 +52,7 @@ def main(args) -> int:
         signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     if args.seed < 0:
         raise TaskError.at(None, "--seed", f"must be >= 0 (got {args.seed})")
-    spec = load_task(args.task)
+    spec = load_task(args.task, scene=args.scene)  # references checked against the scene it runs on
     observers = []
     log_path = None
     if not args.no_log:

@@ -55,6 +55,14 @@ class TaskCheck:
     registry: Registry | None = None
 
 
+class _Unread(set):
+    """The objects of a scene that was named but could not be read (its error is reported): every
+    name is taken as present, so that nodes are not also reported as lacking a scene."""
+
+    def __contains__(self, name: object) -> bool:
+        return True
+
+
 class Broken(NodeSpec):
     """Stands in for a node that did not parse, so that its parent and the checks still run.
 
@@ -454,11 +462,13 @@ def _registry_for(registry: Registry | None) -> Registry:
     return base_registry()
 
 
-def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
+def load_task(path: str | Path, registry: Registry | None = None, *, scene: str | Path | None = None) -> TaskSpec:
     """Load and validate a task file. Raises :class:`TaskError` listing every problem found.
 
     ``registry`` defaults to the built-in kinds plus installed entry-point plugins; the task's own
-    plugin files are added to a copy of it.
+    plugin files are added to a copy of it. ``scene`` is a scene file the task will run on instead
+    of its own (``--scene``): the task's object references and success criteria are checked
+    against that scene.
     """
     path = Path(path)
     doc = load(path)
@@ -489,17 +499,29 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
             safety = validate(SafetySpec, data.get("safety") or {}, doc, ("safety",))
         except TaskError as exc:
             errors.extend(exc.diagnostics)
-    scene_path = None
-    scene = None
+    scene_override, scene_path, scene = scene, None, None
+    scene_label = getattr(header, "scene", None)
     if isinstance(getattr(header, "scene", None), str):
         scene_path = (path.parent / header.scene).resolve()
         if not scene_path.is_file():
             errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})").diagnostics[0])
-        else:
+        elif scene_override is None:
             from ..plant.scene import load_scene
 
             try:
                 scene = load_scene(scene_path)
+            except TaskError as exc:
+                errors.extend(exc.diagnostics)
+    if scene_override is not None:  # the scene of --scene: what the references are checked against
+        from ..plant.scene import load_scene
+
+        scene_label = str(scene_override)
+        other = Path(scene_override)
+        if not other.is_file():
+            errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} (tried {other.resolve()})"))
+        else:
+            try:
+                scene = load_scene(other)
             except TaskError as exc:
                 errors.extend(exc.diagnostics)
 
@@ -516,7 +538,9 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
     initial = dict(getattr(header, "blackboard", {}) or {})
     if tree is not None:
         p.add_all(check_blackboard(tree, initial, registry))
-        check = TaskCheck(safety, {o.name for o in scene.spec.objects} if scene else None, scene,
+        objects = ({o.name for o in scene.spec.objects} if scene is not None
+                   else _Unread() if scene_path is not None or scene_override is not None else None)
+        check = TaskCheck(safety, objects, scene,
                           initial, _writers(tree), _task_reasons(tree, registry), registry)
         for node in tree.walk():
             if isinstance(node, Broken):
@@ -526,11 +550,9 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
     if scene is not None:
         names = {o.name for o in scene.spec.objects}
         for c in criteria:
-            obj = getattr(c.spec, "object", None) if c else None
-            if isinstance(obj, str) and obj not in names:
-                p.add(Diagnostic(doc.pos(tuple(_crit_path(c)) + ("object",)), f"{c.path}.object",
-                                 f"no object '{obj}' in scene {header.scene}{did_you_mean(obj, names)}"))
-    elif any(c is not None for c in criteria) and scene_path is None:
+            if c is not None:
+                p.add_all(_criterion_objects(c, names, scene_label, doc))
+    elif any(c is not None for c in criteria) and scene_path is None and scene_override is None:
         p.add(Diagnostic(doc.key_pos(("success",)), "success",
                          "success criteria are judged on the plant: the task needs a 'scene'"))
     if errors:
@@ -562,6 +584,27 @@ def sort_diagnostics(diags: list[Diagnostic], files: list[str]) -> list[Diagnost
         return (order.get(d.pos.file, len(order)), d.pos.file, d.pos.line, d.pos.col)
 
     return sorted(diags, key=key)
+
+
+#: Fields of a success criterion that name objects of the scene (one name, or a list of names).
+CRITERION_OBJECT_FIELDS = ("object", "objects", "container")
+
+
+def _criterion_objects(c: CriterionUse, names: set[str], scene_label: str | None, doc: Doc) -> list[Diagnostic]:
+    """A diagnostic for every object a criterion names that the scene does not have."""
+    out = []
+    base = tuple(_crit_path(c))
+    shown = ", ".join(sorted(names)) or "none"
+    for fname in CRITERION_OBJECT_FIELDS:
+        value = getattr(c.spec, fname, None)
+        items = [((fname,), value)] if isinstance(value, str) else (
+            [((fname, i), v) for i, v in enumerate(value)] if isinstance(value, (tuple, list)) else [])
+        for sub, obj in items:
+            if isinstance(obj, str) and obj not in names:
+                out.append(Diagnostic(doc.pos(base + sub), format_path(base + sub),
+                                      f"no object '{obj}' in scene {scene_label}{did_you_mean(obj, names)}; "
+                                      f"objects: {shown}"))
+    return out
 
 
 def _crit_path(c: CriterionUse) -> Path_:
