@@ -256,3 +256,35 @@ def test_scene_override_checked_before_anything_runs(command, tmp_path, monkeypa
     assert main(args + ["--scene", str(tmp_path / "nope.yaml")]) == 2
     assert capsys.readouterr().err.splitlines()[-1] == (
         f"error: --scene: scene file not found: {tmp_path / 'nope.yaml'} (tried {tmp_path / 'nope.yaml'})")
+
+
+PICK_TASK = ROOT / "tasks" / "pick_cup.yaml"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", str(PICK_TASK), "--no-log", "--report", "/proc/x.json"],
+     "--report: cannot write /proc/x.json: cannot create files in /proc"),
+    (["run", str(PICK_TASK), "--rerun", "/proc/nope/out.rrd"],
+     "--rerun: cannot write /proc/nope/out.rrd: cannot create files in /proc"),
+    (["run", str(PICK_TASK), "--no-log", "--trace", "/proc/t.jsonl"],
+     "--trace: cannot write /proc/t.jsonl: cannot create files in /proc"),
+    (["run", str(PICK_TASK), "--no-log", "--mcap", "{tmp}/file.txt/out.mcap"],
+     "--mcap: cannot write {tmp}/file.txt/out.mcap: {tmp}/file.txt is not a directory"),
+    (["run", str(PICK_TASK), "--no-log", "--report", "{tmp}"], "--report: cannot write {tmp}: it is a directory"),
+    (["schema", "-o", "/proc/schema.json"], "-o: cannot write /proc/schema.json: cannot create files in /proc"),
+    (["eval", str(PICK_TASK), "-n", "2", "-j", "1", "--quiet", "--report", "/proc/e.json"],
+     "--report: cannot write /proc/e.json: cannot create files in /proc"),
+    (["eval", str(PICK_TASK), "-n", "2", "-j", "1", "--quiet", "--record-dir", "{tmp}/file.txt/rec"],
+     "--record-dir: cannot write {tmp}/file.txt/rec: {tmp}/file.txt is not a directory"),
+])
+def test_unwritable_output_paths_exit_2_before_running(argv, message, tmp_path, monkeypatch, capsys):
+    (tmp_path / "file.txt").write_text("a file, not a directory\n")
+    monkeypatch.chdir(tmp_path)
+    t0 = time.perf_counter()
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    elapsed = time.perf_counter() - t0
+    out, err = capsys.readouterr()
+    assert code == 2 and err.splitlines() == [f"error: {message.format(tmp=tmp_path)}"], err
+    assert "internal error" not in err and "ticks" not in out
+    assert elapsed < 20 and not (tmp_path / "runs").exists()  # nothing ran, no recording started
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]

@@ -15,6 +15,7 @@ import threading
 from ..errors import TaskError
 from ..eval import BACKENDS, RECORD_MODES, evaluate
 from ..runner import write_report
+from .common import check_output
 
 
 def _rate(text: str) -> float:
@@ -57,6 +58,10 @@ def main(args) -> int:
     from ..spec.loader import load_task
 
     load_task(args.task, scene=args.scene)  # bad input (also against --scene) is exit 2 before any episode
+    if args.report:
+        check_output("--report", args.report)
+    if args.record_dir and args.record != "none":
+        check_output("--record-dir", args.record_dir, directory=True)
     report = evaluate(
         args.task, args.episodes, seed=args.seed, workers=args.workers, scene=args.scene,
         backend=args.backend, address=args.address, record=args.record, record_dir=args.record_dir,

@@ -17,6 +17,7 @@ from ..errors import TaskError
 from ..runner import run_task, write_report
 from ..spec.loader import load_task
 from ..views import status_tree
+from .common import check_output
 
 
 def add_parser(sub, name):
@@ -53,12 +54,17 @@ def main(args) -> int:
     if args.seed < 0:
         raise TaskError.at(None, "--seed", f"must be >= 0 (got {args.seed})")
     spec = load_task(args.task, scene=args.scene)  # references checked against the scene it runs on
-    observers = []
     log_path = None
+    if not args.no_log:
+        log_path = Path(args.rerun) if args.rerun else default_log_path(spec.task, args.seed)
+    for flag, out in (("--report", args.report), ("--rerun" if args.rerun else "recording", log_path),
+                      ("--mcap", args.mcap), ("--trace", args.trace)):
+        if out is not None:
+            check_output(flag, out)  # before the run: a bad path is exit 2, not a lost run
+    observers = []
     if not args.no_log:
         from ..log.recorder import RerunRecorder
 
-        log_path = Path(args.rerun) if args.rerun else default_log_path(spec.task, args.seed)
         observers.append(RerunRecorder(log_path))
     if args.mcap:
         from ..log.ros2 import McapRecorder

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..plugins import base_registry
 from ..schema import task_schema
+from .common import check_output
 
 
 def add_parser(sub, name):
@@ -31,6 +32,8 @@ def schema_text(task: str | None = None) -> str:
 
 
 def main(args) -> int:
+    if args.output:
+        check_output("-o", args.output)
     text = schema_text(args.task)
     if args.output:
         Path(args.output).write_text(text, encoding="utf-8")

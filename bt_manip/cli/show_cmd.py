@@ -12,6 +12,7 @@ from ..builder import build_tree
 from ..errors import TaskError
 from ..spec.loader import load_task
 from ..views import ascii_tree, dot_tree, tree_dict
+from .common import check_output
 
 
 def add_parser(sub, name):
@@ -36,6 +37,8 @@ def render_png(dot_source: str, out: Path) -> None:
 
 def main(args) -> int:
     spec = load_task(args.task)
+    if args.png:
+        check_output("--png", args.png)
     tree = build_tree(spec)
     d = tree_dict(tree.root)
     if args.format == "json":
