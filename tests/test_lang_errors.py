@@ -288,3 +288,16 @@ def test_unwritable_output_paths_exit_2_before_running(argv, message, tmp_path, 
     assert "internal error" not in err and "ticks" not in out
     assert elapsed < 20 and not (tmp_path / "runs").exists()  # nothing ran, no recording started
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_blackboard_values_judged_only_when_clearly_wrong(tmp_path, capsys):
+    # null is a placeholder that code fills in (tests and plugins do); a list of numbers is no grasp
+    p = tmp_path / "t.yaml"
+    body = f"scene: {SIM}/table_cup.yaml\ntree:\n  approach: {{grasp: \"{{g}}\"}}\n"
+    p.write_text("task: a\nblackboard: {g: null}\n" + body)
+    assert main(["validate", str(p)]) == 0
+    p.write_text("task: a\nblackboard: {g: [1, 2]}\n" + body)
+    assert main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert (f"error: {p}:5:21: tree.approach.grasp: the task's blackboard sets '{{g}}' to [1, 2] (a list); "
+            "approach.grasp needs one grasp (Grasp) or a ranked list of grasps (list[Grasp])") in err

@@ -336,15 +336,13 @@ def _initial_kind(value: Any) -> str | None:
         return "a number"
     if isinstance(value, str):
         return "text"
-    if value is None:
-        return "null"
     if isinstance(value, list):
         return "a list"
     return None
 
 
 def _initial_fits(value: Any, accepts: tuple[str, ...]) -> bool:
-    if isinstance(value, dict):
+    if value is None or isinstance(value, dict):  # null: a placeholder that code fills in before the read
         return True
     if isinstance(value, list):
         return any(t.startswith("list[") for t in accepts) and all(isinstance(v, dict) for v in value)
