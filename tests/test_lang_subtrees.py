@@ -286,3 +286,31 @@ def test_library_file_is_not_a_task(tmp_path):
     from bt_manip.spec.loader import load_library
 
     assert load_library(p).subtrees == {"s": "s()"}
+
+
+def test_library_pick_hands_out_the_grasp_taken_for_place(tmp_path):
+    """The library's ``pick`` passes out the grasp approach took (its ``grasp`` key parameter), so a
+    task can put the object down with ``place`` after it: on the plant, the cup is lifted, then set
+    back on the table and let go."""
+    from pathlib import Path
+
+    tasks = Path(__file__).resolve().parents[1] / "tasks"
+    task = write(tmp_path, "t.yaml", f"""\
+        task: pick_then_place
+        scene: {tasks.parent / 'sim' / 'table_cup.yaml'}
+        include: [{tasks / 'lib' / 'pick_place.yaml'}]
+        tree:
+          sequence:
+            - pick: {{object: cup, lift_m: 0.08, grasp: "{{g}}"}}
+            - place: {{grasp: "{{g}}"}}
+            - retreat: {{distance_m: 0.1}}
+        """)
+    spec = bt_manip.load_task(task)
+    r = run_task(spec, seed=2)
+    assert r["exit_code"] == 0, r["failure"]
+    cup = r["objects"]["cup"]
+    assert abs(cup["position_m"][2] - cup["initial_position_m"][2]) < 0.003  # back on the table
+    assert [f for f in r["failures"]] == []
+    # Without the parameter the key stays local to the use: place cannot read it.
+    bad = write(tmp_path, "bad.yaml", task.read_text().replace(', grasp: "{g}"', ""))
+    assert any("{g}" in m for m in messages(bad))

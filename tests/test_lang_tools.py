@@ -96,9 +96,21 @@ def test_skills_text_and_task_plugins():
     assert "wipe  [leaf, motion (Safety-wrapped), from ../plugins/wipe.py]" in out
     assert "    - height_m: float [m], default 0.03. TCP height above the table top while sweeping (m)." in out
     assert "    failure reasons: IK_UNREACHABLE, TRACKING" in out
-    assert "pick(object: str, lift_m: float = 0.1, force_n: float = 20.0, grasps: key = '{grasps}')" in out
+    assert ("pick(object: str, lift_m: float = 0.1, force_n: float = 20.0, grasps: key = '{grasps}', "
+            "grasp: key = '{grasp}')") in out
     r = run_cli("skills", "wipe")
     assert r.returncode == 2 and "unknown node kind 'wipe'" in r.stderr
+
+
+def test_tutorial_shows_what_bt_skills_prints():
+    """docs/tutorial.md quotes `bt skills close_gripper`; the quote is the command's output now."""
+    text = (ROOT / "docs" / "tutorial.md").read_text()
+    start = text.index("    $ bt skills close_gripper\n") + len("    $ bt skills close_gripper\n")
+    end = text.index("\n\n`bt skills` alone", start)
+    quoted = "\n".join(line[4:] for line in text[start:end].splitlines())
+    r = run_cli("skills", "close_gripper")
+    assert r.returncode == 0, r.stderr
+    assert quoted == r.stdout.rstrip("\n"), "docs/tutorial.md section 2 is stale: paste `bt skills close_gripper`"
 
 
 def _walk(d):

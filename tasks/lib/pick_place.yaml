@@ -10,6 +10,7 @@ subtrees:
       lift_m: {type: float, default: 0.10, description: Height to lift by (m).}
       force_n: {type: float, default: 20.0, description: Finger force limit (N).}
       grasps: {type: key, default: "{grasps}", description: Blackboard key that receives the grasp candidates.}
+      grasp: {type: key, default: "{grasp}", description: "Blackboard key that receives the grasp taken (approach's chosen one): pass it out for transport, place or handover."}
     tree:
       sequence:
         name: "pick ${object}"
@@ -21,7 +22,7 @@ subtrees:
           - selector:
               on_failure: [NO_CONTACT, NOT_HELD, SLIPPED]
               children:
-                - grasp_and_lift: {object: $object, grasps: $grasps, lift_m: $lift_m, force_n: $force_n}
+                - grasp_and_lift: {object: $object, grasps: $grasps, grasp: $grasp, lift_m: $lift_m, force_n: $force_n}
                 - sequence:
                     name: "re-detect ${object} and try again"
                     children:
@@ -29,18 +30,20 @@ subtrees:
                       - retreat: {distance_m: 0.10}
                       - detect_object: {target: $object, output: "{estimate}"}
                       - plan_grasp: {object: "{estimate}", output: "{grasps_again}"}
-                      - grasp_and_lift: {object: $object, grasps: "{grasps_again}", lift_m: $lift_m, force_n: $force_n}
+                      - grasp_and_lift: {object: $object, grasps: "{grasps_again}", grasp: $grasp, lift_m: $lift_m,
+                                         force_n: $force_n}
 
   grasp_and_lift:
     description: Approach the best reachable grasp, close with a force limit, confirm the grasp, lift.
     params:
       object: str
       grasps: key
+      grasp: {type: key, default: "{grasp}"}
       lift_m: {default: 0.10}
       force_n: {default: 20.0}
     tree:
       sequence:
-        - approach: {grasp: $grasps, standoff_m: 0.10}
+        - approach: {grasp: $grasps, chosen: $grasp, standoff_m: 0.10}
         - close_gripper: {max_force_n: $force_n}
         - object_in_gripper: {object: $object}
         - lift: {height_m: $lift_m}
