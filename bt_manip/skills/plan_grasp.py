@@ -64,7 +64,10 @@ class PlanGrasp(Skill):
         self.write("output", grasps)
         b = grasps[0]
         reach = {True: "reachable", False: "unreachable", None: "reach unchecked"}[b.reachable]
-        self.feedback_message = (f"{len(grasps)} grasps ({s.planner}) [best {b.kind} {b.meta.get('label', '')}, "
+        label = b.meta.get("label", "") or b.kind
+        if not label.startswith(b.kind):
+            label = f"{b.kind} {label}"
+        self.feedback_message = (f"{len(grasps)} grasps ({s.planner}) [best {label}, "
                                  f"width {b.width_m:.3f} m, quality {b.quality:.2f}, {reach}; "
                                  f"{stats.get('reachable', 0)} reachable of {stats.get('ik_checks', 0)} checked]")
         return Status.SUCCESS
