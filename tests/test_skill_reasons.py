@@ -390,21 +390,14 @@ def test_handover_tracking_when_turning_to_the_pull_overloads_the_wrist(write_ta
     assert np.linalg.norm(watch.tcp - watch2.tcp) > 0.002
 
 
-class _HandoverEnd:
+class _HandoverEnd(_GraspAndWrist):
     """Observer: writes a hand-made top grasp to ``{grasp}`` before the first tick; at the end,
     records the handover partner's state, the opening, which fingers touch ``obj`` and the
     object's yaw relative to the hand's closing axis."""
 
     def __init__(self, grasp, obj: str):
-        self.grasp = grasp
+        super().__init__(grasp)
         self.obj = obj
-
-    def on_start(self, run):
-        self.plant = run.plant
-        py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/grasp", self.grasp)
-
-    def on_tick(self, run):
-        pass
 
     def on_end(self, run, report):
         from bt_manip.plant.geometry import quat_to_matrix
