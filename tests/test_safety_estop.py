@@ -37,6 +37,10 @@ def test_obstacle_collision_estop_from_the_command_line(tmp_path):
     assert len(trace) == rep["ticks"] and trace[-1]["estop"] is True and trace[0]["estop"] is False
     assert trace[-1]["human_distance_m"] is None  # nobody in this scene
     assert "ESTOP" in r.stdout
+    # The console names the safety event too: kind, cause, when, where, value against limit.
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("  1 x estop (collision), first at t="))
+    assert f"in tree.sequence[2].approach: {ev['value']:.3g} against" not in line  # limit 0: no comparison
+    assert f"in tree.sequence[2].approach: {ev['value']:.3g}; " in line and "touched bar" in line, line
 
 
 def test_estop_fails_every_running_motion_and_the_arm_holds(write_task):

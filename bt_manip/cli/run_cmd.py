@@ -130,6 +130,25 @@ def _trace_tail(trace: str, frames: int = 2) -> str:
     return "\n".join("  " + ln.rstrip() for ln in keep)
 
 
+#: Safety events that start something (their ends and resumes are not counted).
+_EVENT_STARTS = ("estop", "protective_stop", "compliance", "reset")
+
+
+def _event_summary(events: list[dict]) -> list[str]:
+    """One line per kind and cause of safety event: how many, and the first (when, where, value)."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for ev in events:
+        if ev.get("kind") in _EVENT_STARTS:
+            groups.setdefault((ev["kind"], ev.get("cause", "")), []).append(ev)
+    out = []
+    for (kind, cause), evs in sorted(groups.items(), key=lambda kv: kv[1][0]["sim_time_s"]):
+        first = evs[0]
+        what = f"{first['value']:.3g} against {first['limit']:.3g}" if first.get("limit") else f"{first['value']:.3g}"
+        out.append(f"  {len(evs)} x {kind.replace('_', ' ')} ({cause}), first at t={first['sim_time_s']:.2f} s in "
+                   f"{first.get('node') or '-'}: {what}" + (f"; {first['detail']}" if first.get("detail") else ""))
+    return out
+
+
 def _print_result(report: dict, args) -> None:
     for c in report["criteria"]:
         print(f"criterion {c['name']}: {'ok' if c['ok'] else 'FAILED'} {c['value']}")
@@ -142,8 +161,12 @@ def _print_result(report: dict, args) -> None:
     if f:
         print(f"failure: {f.get('node')}: {f.get('reason')}: {f.get('message')}")
     s = report["safety"]
+    near = s.get("min_human_distance_m")
     print(f"safety: estop {s['estop']}, max TCP speed {s['max_tcp_speed_mps']:.3f} m/s, "
-          f"peak wrist force {s['peak_force_n']:.1f} N")
+          f"peak wrist force {s['peak_force_n']:.1f} N"
+          + (f", nearest person {near:.3f} m" if near is not None else ""))
+    for line in _event_summary(s.get("events", [])):
+        print(line)
     if args.report:
         print(f"report: {args.report}")
     if report.get("log"):
