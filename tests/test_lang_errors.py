@@ -80,6 +80,43 @@ CASES = {
         ["{d}/t.yaml:2:29: safety.max_tcp_speed_mps: 1.5 loosens the safety limit max_tcp_speed_mps; the largest "
          "value allowed is 1.0 m/s"],
     ),
+    # blackboard value types: what a key's writer produces must be what its reader takes
+    "bb_type_ranked_list_for_one_grasp": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   '    - detect_object: {target: cup, output: "{cup}"}\n'
+                   '    - plan_grasp: {object: "{cup}", output: "{grasps}"}\n'
+                   '    - approach: {grasp: "{grasps}"}\n'
+                   "    - close_gripper: {max_force_n: 20}\n"
+                   '    - transport: {grasp: "{grasps}", position_m: [0.5, 0.1]}\n'},
+        ["{d}/t.yaml:9:26: tree.sequence[4].transport.grasp: '{{grasps}}' is plan_grasp's ranked list of grasps "
+         "(list[Grasp], written by tree.sequence[1].plan_grasp.output); transport.grasp needs one grasp (Grasp): "
+         "use approach's `chosen` key (approach: {{grasp: \"{{grasps}}\", chosen: \"{{grasp}}\"}}, then read \"{{grasp}}\")"],
+    ),
+    "bb_type_estimate_for_grasp": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   '    - detect_object: {target: cup, output: "{cup}"}\n'
+                   '    - approach: {grasp: "{cup}"}\n'},
+        ["{d}/t.yaml:6:25: tree.sequence[1].approach.grasp: '{{cup}}' is detect_object's object estimate "
+         "(ObjectEstimate, written by tree.sequence[0].detect_object.output); approach.grasp needs one grasp (Grasp) "
+         "or a ranked list of grasps (list[Grasp]): use plan_grasp's `output` key or approach's `chosen` key"],
+    ),
+    "bb_type_number_for_estimate": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\nblackboard: {{n: 3}}\ntree:\n"
+                   '  plan_grasp: {object: "{n}", output: "{grasps}"}\n'},
+        ["{d}/t.yaml:5:24: tree.plan_grasp.object: the task's blackboard sets '{{n}}' to 3 (a number); "
+         "plan_grasp.object needs an object estimate (ObjectEstimate): use detect_object's `output` key instead "
+         "of a value under 'blackboard:'"],
+    ),
+    "criterion_objects_not_in_scene": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree: success\nsuccess:\n"
+                   "  - all_in_container: {container: tray, objects: [bottle, cupp]}\n"},
+        [f"{{d}}/t.yaml:5:35: success[0].all_in_container.container: no object 'tray' in scene {SIM}/table_cup.yaml; "
+         "objects: cup",
+         f"{{d}}/t.yaml:5:51: success[0].all_in_container.objects[0]: no object 'bottle' in scene {SIM}/table_cup.yaml; "
+         "objects: cup",
+         f"{{d}}/t.yaml:5:59: success[0].all_in_container.objects[1]: no object 'cupp' in scene {SIM}/table_cup.yaml "
+         "(did you mean 'cup'?); objects: cup"],
+    ),
     "everything_in_one_pass": (
         {"t.yaml": textwrap.dedent("""\
             task: a
@@ -159,3 +196,108 @@ def test_deep_nesting_and_bad_characters(tmp_path, capsys):
     assert f"error: {deep}:1:1: nesting too deep to read (more than 200 levels); refused" in err
     assert f"error: {nul}:4:3: character #x0000 is not allowed in YAML" in err
     assert "internal error" not in err
+
+
+@pytest.mark.parametrize("reader", ["plan_grasp", "approach"])
+def test_key_written_in_a_branch_not_taken_is_a_clean_no_value_failure(reader, tmp_path, capsys):
+    # validation accepts it (a selector branch writes the key before the read in tick order); at run
+    # time the branch is skipped: the reader fails with NO_VALUE naming the task's key, no traceback
+    read = ('- plan_grasp: {object: "{cup}", output: "{grasps}"}' if reader == "plan_grasp"
+            else '- approach: {grasp: "{grasps}"}')
+    p = tmp_path / "t.yaml"
+    p.write_text(textwrap.dedent(f"""\
+        task: a
+        scene: {SIM}/table_cup.yaml
+        tree:
+          sequence:
+            - selector:
+                - success
+                - sequence:
+                    - detect_object: {{target: cup, output: "{{cup}}"}}
+                    - plan_grasp: {{object: "{{cup}}", output: "{{grasps}}"}}
+            {read}
+        """))
+    assert main(["validate", str(p)]) == 0
+    report = tmp_path / "r.json"
+    code = main(["run", str(p), "--no-log", "--report", str(report)])
+    out, err = capsys.readouterr()
+    assert code == 1 and "Traceback" not in out + err and "exception" not in out
+    import json
+
+    f = json.loads(report.read_text())["failure"]
+    key = "{cup}" if reader == "plan_grasp" else "{grasps}"
+    field = "object" if reader == "plan_grasp" else "grasp"
+    assert f["reason"] == "NO_VALUE" and f["node"] == "tree.sequence[1]." + reader, f
+    assert f["message"].startswith(f"blackboard key '{key}' has not been written yet: {reader}.{field} reads it"), f
+    assert "/bt" not in f["message"]
+
+
+@pytest.mark.parametrize("command", ["run", "eval"])
+def test_scene_override_checked_before_anything_runs(command, tmp_path, monkeypatch, capsys):
+    # the task is valid on its own scene; on the scene given with --scene its detect_object target
+    # and its criterion's container do not exist: exit 2 before the first tick (no report, no runs/)
+    p = tmp_path / "t.yaml"
+    p.write_text(f"task: a\nscene: {SIM}/table_clear.yaml\ntree:\n"
+                 '  detect_object: {target: box, output: "{box}"}\n'
+                 "success:\n  - all_in_container: {container: tray}\n")
+    assert main(["validate", str(p)]) == 0
+    monkeypatch.chdir(tmp_path)
+    report = tmp_path / "r.json"
+    other = SIM / "table_cup.yaml"
+    args = ["run", str(p)] if command == "run" else ["eval", str(p), "-n", "2", "-j", "1", "--quiet"]
+    code = main(args + ["--scene", str(other), "--report", str(report)])
+    out, err = capsys.readouterr()
+    assert code == 2, err
+    assert err.splitlines()[-2:] == [
+        f"error: {p}:4:27: tree.detect_object.target: no object 'box' in the scene; objects: cup",
+        f"error: {p}:6:35: success[0].all_in_container.container: no object 'tray' in scene {other}; objects: cup"]
+    assert "Traceback" not in err and "internal error" not in err
+    assert not report.exists() and not (tmp_path / "runs").exists()
+    assert main(args + ["--scene", str(tmp_path / "nope.yaml")]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"error: --scene: scene file not found: {tmp_path / 'nope.yaml'} (tried {tmp_path / 'nope.yaml'})")
+
+
+PICK_TASK = ROOT / "tasks" / "pick_cup.yaml"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", str(PICK_TASK), "--no-log", "--report", "/proc/x.json"],
+     "--report: cannot write /proc/x.json: cannot create files in /proc"),
+    (["run", str(PICK_TASK), "--rerun", "/proc/nope/out.rrd"],
+     "--rerun: cannot write /proc/nope/out.rrd: cannot create files in /proc"),
+    (["run", str(PICK_TASK), "--no-log", "--trace", "/proc/t.jsonl"],
+     "--trace: cannot write /proc/t.jsonl: cannot create files in /proc"),
+    (["run", str(PICK_TASK), "--no-log", "--mcap", "{tmp}/file.txt/out.mcap"],
+     "--mcap: cannot write {tmp}/file.txt/out.mcap: {tmp}/file.txt is not a directory"),
+    (["run", str(PICK_TASK), "--no-log", "--report", "{tmp}"], "--report: cannot write {tmp}: it is a directory"),
+    (["schema", "-o", "/proc/schema.json"], "-o: cannot write /proc/schema.json: cannot create files in /proc"),
+    (["eval", str(PICK_TASK), "-n", "2", "-j", "1", "--quiet", "--report", "/proc/e.json"],
+     "--report: cannot write /proc/e.json: cannot create files in /proc"),
+    (["eval", str(PICK_TASK), "-n", "2", "-j", "1", "--quiet", "--record-dir", "{tmp}/file.txt/rec"],
+     "--record-dir: cannot write {tmp}/file.txt/rec: {tmp}/file.txt is not a directory"),
+])
+def test_unwritable_output_paths_exit_2_before_running(argv, message, tmp_path, monkeypatch, capsys):
+    (tmp_path / "file.txt").write_text("a file, not a directory\n")
+    monkeypatch.chdir(tmp_path)
+    t0 = time.perf_counter()
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in argv])
+    elapsed = time.perf_counter() - t0
+    out, err = capsys.readouterr()
+    assert code == 2 and err.splitlines() == [f"error: {message.format(tmp=tmp_path)}"], err
+    assert "internal error" not in err and "ticks" not in out
+    assert elapsed < 20 and not (tmp_path / "runs").exists()  # nothing ran, no recording started
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_blackboard_values_judged_only_when_clearly_wrong(tmp_path, capsys):
+    # null is a placeholder that code fills in (tests and plugins do); a list of numbers is no grasp
+    p = tmp_path / "t.yaml"
+    body = f"scene: {SIM}/table_cup.yaml\ntree:\n  approach: {{grasp: \"{{g}}\"}}\n"
+    p.write_text("task: a\nblackboard: {g: null}\n" + body)
+    assert main(["validate", str(p)]) == 0
+    p.write_text("task: a\nblackboard: {g: [1, 2]}\n" + body)
+    assert main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert (f"error: {p}:5:21: tree.approach.grasp: the task's blackboard sets '{{g}}' to [1, 2] (a list); "
+            "approach.grasp needs one grasp (Grasp) or a ranked list of grasps (list[Grasp])") in err

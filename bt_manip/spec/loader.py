@@ -28,7 +28,7 @@ from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, NodeSpec, bb_key
+from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
     USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
@@ -53,6 +53,14 @@ class TaskCheck:
     #: Failure reason codes that some node of the task can produce.
     reasons: set[str] = field(default_factory=set)
     registry: Registry | None = None
+
+
+class _Unread(set):
+    """The objects of a scene that was named but could not be read (its error is reported): every
+    name is taken as present, so that nodes are not also reported as lacking a scene."""
+
+    def __contains__(self, name: object) -> bool:
+        return True
 
 
 class Broken(NodeSpec):
@@ -304,11 +312,95 @@ def _show_key(node: NodeSpec, fname: str, key: str) -> str:
     return shown
 
 
-def check_blackboard(tree: NodeSpec, initial: set[str]) -> list[Diagnostic]:
-    """Every key a node reads must be written by an earlier node (depth-first, tick order)."""
+def _noun(t: str) -> str:
+    return VALUE_TYPES.get(t, t)
+
+
+def _with_article(t: str) -> str:
+    noun = _noun(t)
+    if t == "Grasp":
+        return "one grasp (Grasp)"
+    return ("an " if noun[:1] in "aeiou" else "a ") + f"{noun} ({t})"
+
+
+def _needs(accepts: tuple[str, ...]) -> str:
+    return " or ".join(_with_article(t) for t in accepts)
+
+
+def _initial_kind(value: Any) -> str | None:
+    """What a value from the task's ``blackboard:`` clearly is, when no skill could take it as one
+    of the declared types (a number, text, ...); None for a mapping (not judged)."""
+    if isinstance(value, bool):
+        return "true/false"
+    if isinstance(value, (int, float)):
+        return "a number"
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, list):
+        return "a list"
+    return None
+
+
+def _initial_fits(value: Any, accepts: tuple[str, ...]) -> bool:
+    if value is None or isinstance(value, dict):  # null: a placeholder that code fills in before the read
+        return True
+    if isinstance(value, list):
+        return any(t.startswith("list[") for t in accepts) and all(isinstance(v, dict) for v in value)
+    return False
+
+
+def _producers(registry: Registry | None, accepts: tuple[str, ...], have: str | None = None) -> list[str]:
+    """'kind's `field` key' for every node kind whose write field produces one of ``accepts``; the
+    kinds that read a value of type ``have`` (what the key holds now) first."""
+    if registry is None:
+        return []
     out = []
+    for kind in registry.kinds():
+        model = registry.get(kind).spec
+        fields, types = model.bb_fields(), model.bb_types()
+        reads_have = any(a == "read" and have in types.get(f, ()) for f, a in fields.items())
+        for f, a in fields.items():
+            if a == "write" and types.get(f, ("any",))[0] in accepts:
+                out.append((not reads_have, f"{kind}'s `{f}` key"))
+    return [text for _, text in sorted(out)]
+
+
+def _type_mismatch(node: NodeSpec, fname: str, key: str, accepts: tuple[str, ...],
+                   writers: list[tuple[NodeSpec, str, str]], initial: dict[str, Any],
+                   registry: Registry | None) -> str | None:
+    """The message for a read of ``key`` whose writers produce a type the reader does not accept."""
+    shown = _show_key(node, fname, key)
+    reader = f"{node.kind}.{fname} needs {_needs(accepts)}"
+    def fix(have: str | None) -> str:
+        makers = _producers(registry, accepts, have)
+        return f": use {' or '.join(makers)}" if makers else ""
+
+    for w, wf, t in writers:
+        if t == "any" or t in accepts:
+            continue
+        hint = fix(t)
+        if t == "list[Grasp]" and "Grasp" in accepts:
+            ref = getattr(w, wf, None) or f"{{{key}}}"
+            hint = (f": use approach's `chosen` key (approach: {{grasp: \"{ref}\", chosen: \"{{grasp}}\"}}, "
+                    f"then read \"{{grasp}}\")")
+        return f"{shown} is {w.kind}'s {_noun(t)} ({t}, written by {w.path}.{wf}); {reader}{hint}"
+    if key in initial and not _initial_fits(initial[key], accepts):
+        what = _initial_kind(initial[key]) or type(initial[key]).__name__
+        return (f"the task's blackboard sets {shown} to {_short(initial[key])} ({what}); {reader}{fix(None)} "
+                "instead of a value under 'blackboard:'")
+    return None
+
+
+def check_blackboard(tree: NodeSpec, initial: set[str] | dict[str, Any],
+                     registry: Registry | None = None) -> list[Diagnostic]:
+    """Every key a node reads must be written by an earlier node (depth-first, tick order), and
+    hold a value of a type the reader accepts (see :class:`bt_manip.spec.base.BB`)."""
+    out = []
+    values = dict(initial) if isinstance(initial, dict) else {}
     written = set(initial)
+    writers: dict[str, list[tuple[NodeSpec, str, str]]] = {}
     for node in tree.walk():
+        types = {} if isinstance(node, Broken) else node.bb_types()
         for fname, key in node.bb_reads().items():
             if key not in written:
                 scope = key.rsplit("/", 1)[0] + "/" if "/" in key else ""
@@ -316,7 +408,16 @@ def check_blackboard(tree: NodeSpec, initial: set[str]) -> list[Diagnostic]:
                 hint = did_you_mean(f"{{{key[len(scope):]}}}", [f"{{{k}}}" for k in local])
                 out.append(_field_diag(node, fname, f"reads blackboard key {_show_key(node, fname, key)} that no "
                                                     f"earlier node writes{hint}"))
-        written.update(node.bb_writes().values())
+                continue
+            accepts = types.get(fname, ("any",))
+            if "any" in accepts:
+                continue
+            message = _type_mismatch(node, fname, key, accepts, writers.get(key, []), values, registry)
+            if message:
+                out.append(_field_diag(node, fname, message))
+        for fname, key in node.bb_writes().items():
+            written.add(key)
+            writers.setdefault(key, []).append((node, fname, types.get(fname, ("any",))[0]))
     return out
 
 
@@ -359,11 +460,13 @@ def _registry_for(registry: Registry | None) -> Registry:
     return base_registry()
 
 
-def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
+def load_task(path: str | Path, registry: Registry | None = None, *, scene: str | Path | None = None) -> TaskSpec:
     """Load and validate a task file. Raises :class:`TaskError` listing every problem found.
 
     ``registry`` defaults to the built-in kinds plus installed entry-point plugins; the task's own
-    plugin files are added to a copy of it.
+    plugin files are added to a copy of it. ``scene`` is a scene file the task will run on instead
+    of its own (``--scene``): the task's object references and success criteria are checked
+    against that scene.
     """
     path = Path(path)
     doc = load(path)
@@ -394,17 +497,29 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
             safety = validate(SafetySpec, data.get("safety") or {}, doc, ("safety",))
         except TaskError as exc:
             errors.extend(exc.diagnostics)
-    scene_path = None
-    scene = None
+    scene_override, scene_path, scene = scene, None, None
+    scene_label = getattr(header, "scene", None)
     if isinstance(getattr(header, "scene", None), str):
         scene_path = (path.parent / header.scene).resolve()
         if not scene_path.is_file():
             errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})").diagnostics[0])
-        else:
+        elif scene_override is None:
             from ..plant.scene import load_scene
 
             try:
                 scene = load_scene(scene_path)
+            except TaskError as exc:
+                errors.extend(exc.diagnostics)
+    if scene_override is not None:  # the scene of --scene: what the references are checked against
+        from ..plant.scene import load_scene
+
+        scene_label = str(scene_override)
+        other = Path(scene_override)
+        if not other.is_file():
+            errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} (tried {other.resolve()})"))
+        else:
+            try:
+                scene = load_scene(other)
             except TaskError as exc:
                 errors.extend(exc.diagnostics)
 
@@ -420,8 +535,10 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
     criteria = [p.criterion(c, doc, ("success", i)) for i, c in enumerate(success)]
     initial = dict(getattr(header, "blackboard", {}) or {})
     if tree is not None:
-        p.add_all(check_blackboard(tree, set(initial)))
-        check = TaskCheck(safety, {o.name for o in scene.spec.objects} if scene else None, scene,
+        p.add_all(check_blackboard(tree, initial, registry))
+        objects = ({o.name for o in scene.spec.objects} if scene is not None
+                   else _Unread() if scene_path is not None or scene_override is not None else None)
+        check = TaskCheck(safety, objects, scene,
                           initial, _writers(tree), _task_reasons(tree, registry), registry)
         for node in tree.walk():
             if isinstance(node, Broken):
@@ -431,11 +548,9 @@ def load_task(path: str | Path, registry: Registry | None = None) -> TaskSpec:
     if scene is not None:
         names = {o.name for o in scene.spec.objects}
         for c in criteria:
-            obj = getattr(c.spec, "object", None) if c else None
-            if isinstance(obj, str) and obj not in names:
-                p.add(Diagnostic(doc.pos(tuple(_crit_path(c)) + ("object",)), f"{c.path}.object",
-                                 f"no object '{obj}' in scene {header.scene}{did_you_mean(obj, names)}"))
-    elif any(c is not None for c in criteria) and scene_path is None:
+            if c is not None:
+                p.add_all(_criterion_objects(c, names, scene_label, doc))
+    elif any(c is not None for c in criteria) and scene_path is None and scene_override is None:
         p.add(Diagnostic(doc.key_pos(("success",)), "success",
                          "success criteria are judged on the plant: the task needs a 'scene'"))
     if errors:
@@ -467,6 +582,27 @@ def sort_diagnostics(diags: list[Diagnostic], files: list[str]) -> list[Diagnost
         return (order.get(d.pos.file, len(order)), d.pos.file, d.pos.line, d.pos.col)
 
     return sorted(diags, key=key)
+
+
+#: Fields of a success criterion that name objects of the scene (one name, or a list of names).
+CRITERION_OBJECT_FIELDS = ("object", "objects", "container")
+
+
+def _criterion_objects(c: CriterionUse, names: set[str], scene_label: str | None, doc: Doc) -> list[Diagnostic]:
+    """A diagnostic for every object a criterion names that the scene does not have."""
+    out = []
+    base = tuple(_crit_path(c))
+    shown = ", ".join(sorted(names)) or "none"
+    for fname in CRITERION_OBJECT_FIELDS:
+        value = getattr(c.spec, fname, None)
+        items = [((fname,), value)] if isinstance(value, str) else (
+            [((fname, i), v) for i, v in enumerate(value)] if isinstance(value, (tuple, list)) else [])
+        for sub, obj in items:
+            if isinstance(obj, str) and obj not in names:
+                out.append(Diagnostic(doc.pos(base + sub), format_path(base + sub),
+                                      f"no object '{obj}' in scene {scene_label}{did_you_mean(obj, names)}; "
+                                      f"objects: {shown}"))
+    return out
 
 
 def _crit_path(c: CriterionUse) -> Path_:
