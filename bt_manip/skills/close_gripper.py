@@ -1,4 +1,11 @@
-"""``close_gripper``: close the fingers with a force limit, confirm a grasp by contact, watch for slip."""
+"""``close_gripper``: close the fingers with a force limit, confirm a grasp by contact, watch for slip.
+
+The fingers close at CONTACT_FORCE_N until both touch the object, and only then squeeze with the
+skill's ``max_force_n``: a finger that lands first does not push the object with the full force.
+When the object does not give way to that (heavy, or jammed) and the other finger stays short of
+it, the hand moves toward the touching finger's side at CENTRE_SPEED_MPS (at most CENTRE_MAX_M)
+until both touch.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +22,12 @@ from .base import Skill
 #: (the hand a millimetre off the object's centre) pushes the object alone, with both motors through
 #: the fingers' coupling: at the full grip force a heavy box that cannot slide is jammed against the
 #: table and tips onto the finger, and the wrist reads 46-55 N (measured: a 40 N grip on a 0.5-3 kg
-#: box, whatever its mass) -- over the 50 N force limit before anything is held.
-CONTACT_FORCE_N = 5.0
+#: box, whatever its mass) -- over the 50 N force limit before anything is held. At 3 N the same
+#: picks peak at 6-18 N (5 and 8 N: 8-16 N). The foam-pad and heavy-box place tests of
+#: test_skill_place, whose outcomes turn on a newton or two over many yields, pass at 3 N; at 5, 6,
+#: 8 and 10 N one of them failed (an e-stop at 60.2 N against 60, a 2.5 kg box at 76.9 N against 75,
+#: a TRACKING instead of a placed cup) -- the margin there is small whatever this value.
+CONTACT_FORCE_N = 3.0
 #: Speed (m/s) of the hand's centring move, toward the finger that touches, while the fingers close
 #: on at the contact force: an object too heavy to be pushed at that force is not pushed at all.
 CENTRE_SPEED_MPS = 0.01
@@ -46,12 +57,6 @@ class CloseGripperSpec(NodeSpec):
 
 class CloseGripper(Skill):
     """Close with a force limit until the fingers stall on an object, then hold and watch for slip.
-
-    The fingers close at CONTACT_FORCE_N until both touch the object, and only then squeeze with
-    ``max_force_n``: a finger that lands first does not push the object with the full force. When
-    the object does not give way to that (heavy, or jammed) and the other finger stays short of it,
-    the hand moves toward the touching finger's side at CENTRE_SPEED_MPS (at most CENTRE_MAX_M)
-    until both touch.
 
     SUCCESS when both fingers touch the same object, have stopped, and the grip stays settled for
     ``hold_s`` (same object, opening within ``slip_width_m``); FAILURE with ``NO_CONTACT`` when the
