@@ -66,6 +66,46 @@ def _type_name(ann: Any) -> str:
     return getattr(ann, "__name__", str(ann))
 
 
+def _bounds(metadata) -> tuple[str, str]:
+    lo = hi = ""
+    for m in metadata:
+        if getattr(m, "gt", None) is not None:
+            lo = f"({m.gt:g}"
+        if getattr(m, "ge", None) is not None:
+            lo = f"[{m.ge:g}"
+        if getattr(m, "lt", None) is not None:
+            hi = f"{m.lt:g})"
+        if getattr(m, "le", None) is not None:
+            hi = f"{m.le:g}]"
+    return lo, hi
+
+
+def value_range(info) -> str | None:
+    """A field's allowed range in interval notation ('(0, 0.5]', '>= 0'; 'each in [-3, 3]' for the
+    values of a fixed-length list), or None when it has none."""
+    lo, hi = _bounds(info.metadata)
+    each = ""
+    if not (lo or hi):
+        for a in (info.annotation, *typing.get_args(info.annotation)):
+            if typing.get_origin(a) is typing.Annotated:  # an optional constrained value
+                lo, hi = _bounds(m for arg in typing.get_args(a)[1:] for m in getattr(arg, "metadata", [arg]))
+                break
+            if typing.get_origin(a) is tuple and typing.get_args(a):
+                item = typing.get_args(a)[0]
+                if typing.get_origin(item) is typing.Annotated:
+                    lo, hi = _bounds(m for arg in typing.get_args(item)[1:]
+                                     for m in getattr(arg, "metadata", [arg]))
+                    each = "each in "
+                break
+    if lo and hi:
+        return f"{each}{lo}, {hi}"
+    if lo:
+        return f"{each}{'>' if lo[0] == '(' else '>='} {lo[1:]}"
+    if hi:
+        return f"{each}{'<' if hi[-1] == ')' else '<='} {hi[:-1]}"
+    return None
+
+
 def describe_kind(nt: NodeType) -> dict:
     fields = []
     bb = nt.spec.bb_fields()
@@ -85,6 +125,7 @@ def describe_kind(nt: NodeType) -> dict:
             "type": (f"blackboard key ({' | '.join(bb_types[fname])})" if fname in bb
                      else _type_name(info.annotation)),
             "unit": unit_of(fname),
+            "range": value_range(info),
             "required": info.is_required(),
             "default": default,
             "blackboard": bb.get(fname),
@@ -116,7 +157,7 @@ def catalog(registry: Registry, subtrees: dict[str, dict] | None = None) -> dict
         "criteria": [
             {"kind": ct.kind, "doc": ct.doc, "source": ct.source,
              "fields": [{"name": f, "type": _type_name(i.annotation), "unit": unit_of(f),
-                         "required": i.is_required(),
+                         "range": value_range(i), "required": i.is_required(),
                          "default": None if i.default is PydanticUndefined else i.default,
                          "description": i.description or ""} for f, i in ct.spec.model_fields.items()]}
             for ct in registry.criteria()
@@ -139,7 +180,8 @@ def format_catalog(cat: dict) -> str:
             unit = f" [{f['unit']}]" if f["unit"] else ""
             req = "required" if f["required"] else f"default {f['default']!r}"
             bb = f" ({f['blackboard']}s the key)" if f["blackboard"] else ""
-            out.append(f"    - {f['name']}: {f['type']}{unit}, {req}{bb}. {f['description']}".rstrip())
+            rng = f", range {f['range']}" if f.get("range") else ""
+            out.append(f"    - {f['name']}: {f['type']}{unit}{rng}, {req}{bb}. {f['description']}".rstrip())
         keys = [f"reads {', '.join(n['reads'])}" if n["reads"] else "", f"writes {', '.join(n['writes'])}" if n["writes"] else ""]
         if any(keys):
             out.append(f"    blackboard: {'; '.join(k for k in keys if k)}")
@@ -159,9 +201,11 @@ def format_catalog(cat: dict) -> str:
     if cat.get("criteria"):
         out.append("success criteria")
     for c in cat.get("criteria", []):
-        out.append(f"  {c['kind']}: {c['doc'].splitlines()[0] if c['doc'] else ''}")
+        summary = " ".join(inspect.cleandoc(c["doc"] or "").split("\n\n")[0].split())
+        out.append(f"  {c['kind']}: {summary}")
         for f in c["fields"]:
             unit = f" [{f['unit']}]" if f["unit"] else ""
             req = "required" if f["required"] else f"default {f['default']!r}"
-            out.append(f"    - {f['name']}: {f['type']}{unit}, {req}. {f['description']}".rstrip())
+            rng = f", range {f['range']}" if f.get("range") else ""
+            out.append(f"    - {f['name']}: {f['type']}{unit}{rng}, {req}. {f['description']}".rstrip())
     return "\n".join(out).rstrip() + "\n"

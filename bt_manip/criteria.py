@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from .spec.base import Spec
+from .spec.base import Spec, WorldM
 
 
 class ObjectLiftedSpec(Spec):
@@ -33,9 +33,9 @@ def object_lifted(spec: ObjectLiftedSpec, plant) -> tuple[bool, dict]:
 class ObjectAtSpec(Spec):
     """The object's centre is within ``tolerance_m`` (horizontally) of ``position_m`` and at rest on a surface."""
 
-    object: str
-    position_m: tuple[float, float] = Field(..., description="Target (x, y) in world metres.")
-    tolerance_m: float = Field(0.01, gt=0, le=0.5)
+    object: str = Field(..., description="Object name in the scene.")
+    position_m: tuple[WorldM, WorldM] = Field(..., description="Target (x, y) in world metres.")
+    tolerance_m: float = Field(0.01, gt=0, le=0.5, description="Largest horizontal distance from the target (m).")
     upright_tolerance_rad: float = Field(0.2, gt=0, le=3.2, description="Largest tilt from upright (rad).")
 
 

@@ -35,7 +35,7 @@ CASES = {
     ),
     "out_of_range": (
         {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
-        ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 (got -1)"],
+        ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 s (got -1 s)"],
     ),
     "missing_scene": (
         {"t.yaml": "task: a\nscene: ../nowhere.yaml\ntree: success\n"},

@@ -223,7 +223,7 @@ def test_wipe_refuses_an_unreachable_rectangle(tmp_path):
 def test_wipe_spec_errors_at_load(tmp_path):
     task = tmp_path / "bad.yaml"
     for body, expected in [
-        ("{x_m: [0.4, 0.5], y_m: [0, 0.1], height_m: 0}", "4:52: tree.wipe.height_m: must be >= 0.01 (got 0)"),
+        ("{x_m: [0.4, 0.5], y_m: [0, 0.1], height_m: 0}", "4:52: tree.wipe.height_m: must be >= 0.01 m (got 0 m)"),
         ("{x_m: [0.5, 0.4], y_m: [0, 0.1]}", "4:9: tree.wipe: x_m: low 0.5 must be below high 0.4"),
         ("{x_m: [0.4, 0.5], y_m: [0, 0.5], spacing_m: 0.01}",
          "4:9: tree.wipe: 51 strokes at spacing_m 0.01 m; at most 40 (increase spacing_m or shrink y_m)"),

@@ -203,7 +203,8 @@ def test_wrong_type_after_substitution_names_use_and_field(tmp_path):
         """)
     msgs = messages(p)
     assert msgs == [
-        f"{p}:6:21: tree.sequence[0].grip.close_gripper.max_force_n: must be <= 70.0 (got 500) (from parameter "
+        f"{p}:6:21: tree.sequence[0].grip.close_gripper.max_force_n: 500.0 N is above the task's safety limit "
+        f"max_grip_force_n = 40.0 N; the largest value allowed is 40.0 N (from parameter "
         f"'force' of subtree 'grip' used at {p}:6:7; the field is at {lib}:5:36)",
         f"{p}:7:21: tree.sequence[1].grip.close_gripper.max_force_n: expected a number (got 'soft') (from "
         f"parameter 'force' of subtree 'grip' used at {p}:7:7; the field is at {lib}:5:36)",

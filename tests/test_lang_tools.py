@@ -94,7 +94,7 @@ def test_skills_text_and_task_plugins():
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "wipe  [leaf, motion (Safety-wrapped), from ../plugins/wipe.py]" in out
-    assert "    - height_m: float [m], default 0.03. TCP height above the table top while sweeping (m)." in out
+    assert "    - height_m: float [m], range [0.01, 0.3], default 0.03. TCP height above the table top while sweeping (m)." in out
     assert "    failure reasons: IK_UNREACHABLE, TRACKING" in out
     assert ("pick(object: str, lift_m: float = 0.1, force_n: float = 20.0, grasps: key = '{grasps}', "
             "grasp: key = '{grasp}')") in out

@@ -40,7 +40,7 @@ def test_unknown_key_did_you_mean_and_range(write_task):
         """)
     msgs = messages(p)
     assert f"{p}:5:23: tree.sequence[0].close_gripper.max_forse_n: unknown key 'max_forse_n' (did you mean 'max_force_n'?)" in msgs
-    assert f"{p}:6:36: tree.sequence[1].close_gripper.max_force_n: must be > 0.0 (got -5)" in msgs
+    assert f"{p}:6:36: tree.sequence[1].close_gripper.max_force_n: must be > 0.0 N (got -5 N)" in msgs
 
 
 def test_wrong_type(write_task):
@@ -161,3 +161,36 @@ def test_cli_bad_flag_exit_2():
     r = run_cli("run", "tasks/pick_cup.yaml", "--seed", "minus-one")
     assert r.returncode == 2
     assert "invalid int value" in r.stderr
+
+
+def test_units_lengths_and_list_sizes_in_messages(write_task):
+    """Range errors name the unit, and a value that looks like millimetres for metres or degrees
+    for radians says so; a list of the wrong length says how many values the field takes."""
+    p = write_task("""\
+        task: t
+        scene: {SIM}/table_cup.yaml
+        safety: {max_grip_force_n: 10}
+        tree:
+          sequence:
+            - detect_object: {target: cup, output: "{cup}"}
+            - plan_grasp: {object: "{cup}", output: "{grasps}", grip_force_n: 30}
+            - approach: {grasp: "{grasps}", chosen: "{g}"}
+            - lift: {height_m: 15}
+            - retreat: {direction: [0, 0]}
+            - transport: {grasp: "{g}", position_m: [520, -200, 0], yaw_rad: 90}
+            - transport: {grasp: "{g}", position_m: [520, -0.2]}
+        """)
+    msgs = messages(p)
+    assert msgs == [
+        f"{p}:7:71: tree.sequence[1].plan_grasp.grip_force_n: 30.0 N is above the task's safety limit "
+        "max_grip_force_n = 10.0 N: no skill may close harder, so the plan would count on a grip that never comes; "
+        "the largest value allowed is 10.0 N",
+        f"{p}:9:24: tree.sequence[3].lift.height_m: must be <= 0.5 m (got 15 m); lengths are in metres: "
+        "15 mm would be 0.015",
+        f"{p}:10:28: tree.sequence[4].retreat.direction: expected 3 values (got 2: [0, 0])",
+        f"{p}:11:45: tree.sequence[5].transport.position_m: expected 2 values (got 3: [520, -200, 0])",
+        f"{p}:11:70: tree.sequence[5].transport.yaw_rad: must be <= 6.2832 rad (got 90 rad); angles are in "
+        "radians: 90 deg would be 1.571",
+        f"{p}:12:46: tree.sequence[6].transport.position_m[0]: must be <= 3.0 m (got 520 m); lengths are in "
+        "metres: 520 mm would be 0.52",
+    ], msgs

@@ -12,7 +12,8 @@ from .base import Skill
 class CloseGripperSpec(NodeSpec):
     """Close the gripper, each finger pushing with at most ``max_force_n``."""
 
-    max_force_n: float = Field(20.0, gt=0, le=70.0, description="Finger force limit (N); at most the task's max_grip_force_n.")
+    max_force_n: float = Field(20.0, gt=0, description="Finger force limit (N); at most the task's max_grip_force_n "
+                               "(40 N unless the task lowers it).")
     timeout_s: float = Field(2.0, gt=0, le=30.0, description="Sim time allowed for closing (s).")
     min_width_m: float = Field(0.002, ge=0, le=0.02, description="Fully closed below this opening (m): nothing held.")
     hold_s: float = Field(0.15, ge=0, le=2.0, description="Time the grip must stay settled before SUCCESS (s).")

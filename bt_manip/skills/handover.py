@@ -9,7 +9,7 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field, field_validator
 
-from ..spec.base import BBReadOf, NodeSpec
+from ..spec.base import BBReadOf, NodeSpec, WorldM
 from .base import Skill
 from ..plant.geometry import quat_to_matrix
 from .carry import object_bottom, tcp_for_object, wrap
@@ -22,7 +22,7 @@ class HandoverSpec(NodeSpec):
     """Carry the object held with ``grasp`` to ``position_m``, hold still, release on the person's pull."""
 
     grasp: BBReadOf("Grasp") = Field(..., description="Blackboard key of the grasp the object was taken with.")
-    position_m: tuple[float, float, float] = Field(..., description="Where to offer the object: its bottom "
+    position_m: tuple[WorldM, WorldM, WorldM] = Field(..., description="Where to offer the object: its bottom "
                                                    "centre (world, m), in front of the person's hand.")
     pull_direction: tuple[float, float, float] = Field(..., description="Direction the person pulls in "
                                                        "(world, towards them); the hand turns to let the object "

@@ -24,10 +24,19 @@ class PlanGraspSpec(NodeSpec):
     depth_m: float = Field(0.03, gt=0, le=0.035, description="Top grasps: depth below the object's top (m).")
     clearance_m: float = Field(0.004, ge=0.0, le=0.02, description="Free gap on each side of the object when open (m).")
     friction: float = Field(0.5, gt=0.05, le=2.0, description="Friction coefficient assumed at the fingers.")
-    grip_force_n: float = Field(20.0, gt=0, le=70.0, description="Grip force the grasp will be closed with (N).")
+    grip_force_n: float = Field(20.0, gt=0, description="Grip force the grasp will be closed with (N); at most the "
+                                "task's max_grip_force_n (the default is lowered to it when the task lowers that).")
     mass_kg: float | None = Field(None, gt=0, le=20.0, description="Object mass (kg); default: volume x density.")
     density_kg_m3: float = Field(1000.0, gt=10, le=20000, description="Density assumed when mass_kg is not given.")
     standoff_m: float = Field(0.10, ge=0.02, le=0.30, description="Pre-grasp standoff checked for reach (m).")
+
+    def cross_check(self, task):
+        lim = task.safety.max_grip_force_n
+        if "grip_force_n" in self.model_fields_set and self.grip_force_n > lim:
+            return [("grip_force_n", f"{self.grip_force_n} N is above the task's safety limit max_grip_force_n = "
+                                     f"{lim} N: no skill may close harder, so the plan would count on a grip that "
+                                     f"never comes; the largest value allowed is {lim} N")]
+        return []
 
 
 class PlanGrasp(Skill):
@@ -48,7 +57,8 @@ class PlanGrasp(Skill):
 
         est: ObjectEstimate = self.read("object")
         s = self.spec
-        params = PlanParams(planner=s.planner, friction=s.friction, grip_force_n=s.grip_force_n,
+        grip_n = min(s.grip_force_n, self.ctx.safety.max_grip_force_n)  # no skill may close harder
+        params = PlanParams(planner=s.planner, friction=s.friction, grip_force_n=grip_n,
                             mass_kg=s.mass_kg, density_kg_m3=s.density_kg_m3, depth_m=s.depth_m,
                             clearance_m=s.clearance_m, standoff_m=s.standoff_m,
                             current_orn=tuple(self.plant.arm.tcp_pose()[1]))

@@ -9,7 +9,7 @@ from py_trees.common import Status
 from pydantic import Field, model_validator
 
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
-from ..spec.base import BBReadOf, NodeSpec
+from ..spec.base import AngleRad, BBReadOf, NodeSpec, WorldM
 from .carry import object_bottom, object_yaw, tcp_for_object, wrap
 from .motion import MotionSkill
 from .types import Grasp, PlaceTarget
@@ -19,10 +19,10 @@ class TransportSpec(NodeSpec):
     """Carry the object held with ``grasp`` to above ``position_m`` (or a ``target`` from plan_place)."""
 
     grasp: BBReadOf("Grasp") = Field(..., description="Blackboard key of the grasp the object was taken with (approach.chosen).")
-    position_m: tuple[float, float] | None = Field(None, description="Target (x, y) of the object's centre (m), "
+    position_m: tuple[WorldM, WorldM] | None = Field(None, description="Target (x, y) of the object's centre (m), "
                                                    "on the surface it was picked from.")
     target: BBReadOf("PlaceTarget") | None = Field(None, description="Blackboard key of a PlaceTarget (plan_place).")
-    yaw_rad: float | None = Field(None, description="Object yaw at the target (rad), modulo a half turn; "
+    yaw_rad: AngleRad | None = Field(None, description="Object yaw at the target (rad), modulo a half turn; "
                                   "default: keep the hand's yaw.")
     carry_height_m: float = Field(0.10, ge=0.0, le=0.4, description="Object bottom above the higher of the two "
                                   "surfaces while moving across (m).")

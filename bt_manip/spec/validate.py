@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import difflib
+import math
+import typing
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import pydantic
@@ -42,11 +44,37 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def describe(err: dict, model_fields: list[str] | None = None) -> str:
-    """A short human message for one pydantic error."""
+def _field_name(loc: tuple) -> str:
+    """The name of the field an error is about (the last name in its location)."""
+    return next((str(p) for p in reversed(loc) if isinstance(p, str)), "")
+
+
+def _unit_hint(field: str, got: Any, limit: Any) -> tuple[str, str]:
+    """(unit, hint) for a value out of range: the unit from the field name's suffix, and a hint
+    when the value looks like millimetres for metres or degrees for radians."""
+    from ..catalog import unit_of
+
+    unit = unit_of(field) or ""
+    if not isinstance(got, (int, float)) or isinstance(got, bool) or not isinstance(limit, (int, float)):
+        return unit, ""
+    if unit == "m" and abs(got) >= 10 * max(abs(limit), 1e-9) and abs(got) >= 2:
+        return unit, f"; lengths are in metres: {got:g} mm would be {got / 1000:g}"
+    if unit == "rad" and abs(got) > 6.3:
+        return unit, f"; angles are in radians: {got:g} deg would be {math.radians(got):.4g}"
+    return unit, ""
+
+
+def describe(err: dict, model_fields: list[str] | None = None, n_values: int | None = None) -> str:
+    """A short human message for one pydantic error (``n_values``: how many values a fixed-length
+    list at the error's place takes, when known)."""
     kind = err["type"]
     ctx = err.get("ctx") or {}
     got = err.get("input")
+    if kind == "missing" and isinstance(err["loc"][-1], int):
+        n = f"{n_values} values" if n_values else f"at least {err['loc'][-1] + 1} values"
+        return f"expected {n} (got {len(got) if isinstance(got, (list, tuple)) else _show(got)}: {_show(got)})"
+    if kind == "too_long" and ctx.get("field_type") == "Tuple":
+        return f"expected {ctx.get('max_length')} values (got {ctx.get('actual_length')}: {_show(got)})"
     if kind == "extra_forbidden":
         key = err["loc"][-1]
         hint = did_you_mean(str(key), model_fields or [])
@@ -62,7 +90,9 @@ def describe(err: dict, model_fields: list[str] | None = None) -> str:
     }
     if kind in bounds:
         limit = next(iter(ctx.values()))
-        return f"must be {bounds[kind]} {limit} (got {_show(got)})"
+        unit, hint = _unit_hint(_field_name(tuple(err["loc"])), got, limit)
+        u = f" {unit}" if unit else ""
+        return f"must be {bounds[kind]} {limit}{u} (got {_show(got)}{u}){hint}"
     if kind in ("int_type", "int_parsing", "int_from_float"):
         return f"expected an integer (got {_show(got)})"
     if kind in ("float_type", "float_parsing"):
@@ -102,6 +132,25 @@ def _fields_at(model: type[BaseModel], loc: tuple) -> list[str] | None:
             continue
     if isinstance(cur, type) and issubclass(cur, BaseModel):
         return list(cur.model_fields)
+    return None
+
+
+def _tuple_len(model: type[BaseModel], loc: tuple) -> int | None:
+    """Length of the fixed-length tuple field at ``loc`` (a field of ``model`` or of a sub-model)."""
+    cur: Any = model
+    ann = None
+    for part in loc:
+        if isinstance(cur, type) and issubclass(cur, BaseModel) and isinstance(part, str):
+            info = cur.model_fields.get(part)
+            if info is None:
+                continue
+            ann = info.annotation
+            cur = _inner_model(ann)
+    for a in (ann, *typing.get_args(ann)):  # tuple[float, float] or tuple[...] | None
+        if typing.get_origin(a) is tuple:
+            args = typing.get_args(a)
+            if args and Ellipsis not in args:
+                return len(args)
     return None
 
 
@@ -145,22 +194,31 @@ def diagnostics_from(
             close = difflib.get_close_matches(str(err["loc"][-1]), fields, n=1, cutoff=0.6)
             if close:
                 misspelt.add(tuple(err["loc"][:-1]) + (close[0],))
+    short_lists = set()
     for err in errors:
         loc = tuple(err["loc"])
         if err["type"] == "missing" and loc in misspelt:
             continue
+        n_values = None
+        if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+            # A list too short for a fixed-length field: one message for the field, not one per
+            # missing value, at the list itself.
+            if loc[:-1] in short_lists:
+                continue
+            short_lists.add(loc[:-1])
+            n_values = _tuple_len(model, loc[:-1])
         rel, complete = _resolve_loc(data, loc)
         path = tuple(base) + tuple(rel)
         shown = shown_base + tuple(rel)
         fields = _fields_at(model, loc)
         if err["type"] == "extra_forbidden":
             pos = doc.key_pos(path)
-        elif err["type"] == "missing":
+        elif err["type"] == "missing" and not isinstance(loc[-1], int):
             pos = doc.pos(path)
             shown = shown + (loc[-1],)
         else:
             pos = doc.pos(path)
-        message = describe(err, fields)
+        message = describe(err, fields, n_values)
         if isinstance(doc, Src):
             message += doc.note(path)
         out.append(Diagnostic(pos, format_path(shown), message))
