@@ -99,7 +99,12 @@ def test_skills_text_and_task_plugins():
     assert ("pick(object: str, lift_m: float = 0.1, force_n: float = 20.0, grasps: key = '{grasps}', "
             "grasp: key = '{grasp}')") in out
     r = run_cli("skills", "wipe")
-    assert r.returncode == 2 and "unknown node kind 'wipe'" in r.stderr
+    assert r.returncode == 2 and "unknown node kind or success criterion 'wipe'" in r.stderr
+    # Success criteria are looked up by name too.
+    r = run_cli("skills", "object_lifted")
+    assert r.returncode == 0, r.stderr
+    assert "  object_lifted: The object's centre rose at least" in r.stdout
+    assert "    - min_height_m: float [m], range (0, 1], required. Required rise above the start (m)." in r.stdout
 
 
 def test_tutorial_shows_what_bt_skills_prints():

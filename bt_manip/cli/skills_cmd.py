@@ -22,11 +22,14 @@ def main(args) -> int:
     if args.kinds:
         from ..errors import TaskError, did_you_mean
 
-        known = {n["kind"] for n in cat["nodes"]} | {s["name"] for s in cat["subtrees"]}
+        known = ({n["kind"] for n in cat["nodes"]} | {s["name"] for s in cat["subtrees"]}
+                 | {c["kind"] for c in cat["criteria"]})
         for k in args.kinds:
             if k not in known:
-                raise TaskError.at(None, "KIND", f"unknown node kind '{k}'{did_you_mean(k, known)}")
+                raise TaskError.at(None, "KIND", f"unknown node kind or success criterion '{k}'"
+                                   f"{did_you_mean(k, known)}")
         cat = {"nodes": [n for n in cat["nodes"] if n["kind"] in args.kinds],
-               "subtrees": [s for s in cat["subtrees"] if s["name"] in args.kinds], "criteria": []}
+               "subtrees": [s for s in cat["subtrees"] if s["name"] in args.kinds],
+               "criteria": [c for c in cat["criteria"] if c["kind"] in args.kinds]}
     print(json.dumps(cat, indent=2, default=str) if args.json else format_catalog(cat))
     return 0
