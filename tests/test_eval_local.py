@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+from pathlib import Path
 
 import pytest
 
@@ -150,7 +151,13 @@ def test_record_keeps_failures_only(write_task, tmp_path):
     assert all(r["log"] and os.path.getsize(r["log"]) > 1000 for r in rep["per_episode"])
     rep = evaluate(PICK, 1, seed=3, workers=1, record="failures", record_dir=ok_dir)
     assert rep["successes"] == 1 and rep["per_episode"][0]["log"] is None
-    assert list(ok_dir.iterdir()) == []
+    assert list(ok_dir.iterdir()) == []  # a directory the user named stays, even empty
+    # The default directory (runs/<task>/eval-<time>/) is not left behind empty.
+    runs = Path.cwd() / "runs" / "pick_cup"  # evaluate's default is relative to the working directory
+    before = set(runs.glob("eval-*"))
+    rep = evaluate(PICK, 1, seed=3, workers=1, record="failures")
+    assert rep["successes"] == 1 and rep["record_dir"] is None
+    assert set(runs.glob("eval-*")) == before
 
 
 def test_ray_backend_without_ray_is_exit_2(monkeypatch, capsys):

@@ -160,3 +160,17 @@ def test_exception_in_a_plugin_is_printed_and_recorded(tmp_path, write_task):
     assert rrd.node_statuses(5)["tree.sequence[1].boom"] == "RUNNING"  # raised during tick 6
     assert rrd.node_statuses(6)["tree.sequence[1].boom"] == "EXCEPTION"
     assert "ZeroDivisionError" in rrd.texts("log/events")[-1][2]
+
+
+def test_gui_without_a_display_is_exit_2():
+    import subprocess
+    import sys
+
+    from .conftest import ROOT
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run([sys.executable, "-m", "bt_manip", "run", "tasks/pick_cup.yaml", "--gui", "--no-log"],
+                       capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "error: --gui: needs a display (DISPLAY is not set); leave out --gui to run headless" in r.stderr
+    assert "Traceback" not in r.stderr and "X server" not in r.stderr

@@ -9,7 +9,9 @@ final tree is printed with each node's status, feedback and failure reason.
 from __future__ import annotations
 
 import datetime as _dt
+import os
 import signal
+import sys
 import threading
 from pathlib import Path
 
@@ -53,6 +55,9 @@ def main(args) -> int:
         signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     if args.seed < 0:
         raise TaskError.at(None, "--seed", f"must be >= 0 (got {args.seed})")
+    headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if args.gui and sys.platform.startswith("linux") and headless:
+        raise TaskError.at(None, "--gui", "needs a display (DISPLAY is not set); leave out --gui to run headless")
     spec = load_task(args.task, scene=args.scene)  # references checked against the scene it runs on
     log_path = None
     if not args.no_log:
@@ -159,7 +164,8 @@ def _print_result(report: dict, args) -> None:
             f"exit {report['exit_code']}")
     print(line)
     if f:
-        print(f"failure: {f.get('node')}: {f.get('reason')}: {f.get('message')}")
+        where = f"{f['node']}: " if f.get("node") else ""
+        print(f"failure: {where}{f.get('reason')}: {f.get('message')}")
     s = report["safety"]
     near = s.get("min_human_distance_m")
     print(f"safety: estop {s['estop']}, max TCP speed {s['max_tcp_speed_mps']:.3f} m/s, "

@@ -155,6 +155,9 @@ def evaluate(
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    if rec_dir is not None and not record_dir and not any(rec_dir.iterdir()):
+        rec_dir.rmdir()  # the default directory, and nothing was kept in it (no episode failed)
+        rec_dir = None
     report = summarise(
         rows,
         task=spec.task,
