@@ -43,6 +43,11 @@ def tree_dict(node: py_trees.behaviour.Behaviour) -> dict:
     if out["kind"] == "subtree":
         out["subtree"] = getattr(node, "bt_subtree", node.name)
         out["args"] = dict(getattr(node, "args", {}))
+    spec = getattr(node, "spec", None)
+    if spec is not None and hasattr(spec, "bb_reads"):
+        # Blackboard keys as they are on the board: scoped per subtree use ('pick@1/estimate').
+        out["reads"] = sorted(set(spec.bb_reads().values()))
+        out["writes"] = sorted(set(spec.bb_writes().values()))
     out["children"] = [tree_dict(c) for c in node.children]
     return out
 
@@ -62,6 +67,10 @@ def ascii_tree(d: dict) -> str:
         label = _label(n)
         if n["motion"]:
             label += " *motion*"
+        keys = [f"reads {', '.join('{' + k + '}' for k in n['reads'])}" if n.get("reads") else "",
+                f"writes {', '.join('{' + k + '}' for k in n['writes'])}" if n.get("writes") else ""]
+        if any(keys):
+            label += f"  [{'; '.join(k for k in keys if k)}]"
         lines.append(label if top else f"{prefix}{'`-- ' if last else '|-- '}{label}")
         kids = n["children"]
         for i, c in enumerate(kids):

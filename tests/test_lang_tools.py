@@ -147,6 +147,13 @@ def test_show_ascii_and_dot():
     r = run_cli("show", "tasks/pick_cup_twice.yaml")
     assert r.returncode == 0
     assert "lift_and_return(object=cup) (subtree)" in r.stdout and "Safety[lift] (safety)" in r.stdout
+    # Blackboard keys as scoped per use; a key passed in through a parameter is the caller's.
+    assert ("plan_grasp  [reads {lift_and_return@1/pick@1/estimate}; "
+            "writes {lift_and_return@1/pick@1/grasps}]") in r.stdout
+    r = run_cli("show", "tasks/pick_cup.yaml", "--format", "json")
+    leaves = {n["kind"]: n for n in _walk(json.loads(r.stdout)) if not n["children"]}
+    assert leaves["plan_grasp"]["reads"] == ["cup"] and leaves["plan_grasp"]["writes"] == ["grasps"]
+    r = run_cli("show", "tasks/pick_cup_twice.yaml")
     r = run_cli("show", "tasks/pick_cup_twice.yaml", "--format", "dot")
     assert r.stdout.startswith("digraph bt {") and "shape=folder" in r.stdout and "shape=octagon" in r.stdout
 
