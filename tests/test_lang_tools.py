@@ -94,12 +94,17 @@ def test_skills_text_and_task_plugins():
     assert r.returncode == 0, r.stderr
     out = r.stdout
     assert "wipe  [leaf, motion (Safety-wrapped), from ../plugins/wipe.py]" in out
-    assert "    - height_m: float [m], default 0.03. TCP height above the table top while sweeping (m)." in out
+    assert "    - height_m: float [m], range [0.01, 0.3], default 0.03. TCP height above the table top while sweeping (m)." in out
     assert "    failure reasons: IK_UNREACHABLE, TRACKING" in out
     assert ("pick(object: str, lift_m: float = 0.1, force_n: float = 20.0, grasps: key = '{grasps}', "
             "grasp: key = '{grasp}')") in out
     r = run_cli("skills", "wipe")
-    assert r.returncode == 2 and "unknown node kind 'wipe'" in r.stderr
+    assert r.returncode == 2 and "unknown node kind or success criterion 'wipe'" in r.stderr
+    # Success criteria are looked up by name too.
+    r = run_cli("skills", "object_lifted")
+    assert r.returncode == 0, r.stderr
+    assert "  object_lifted: The object's centre rose at least" in r.stdout
+    assert "    - min_height_m: float [m], range (0, 1], required. Required rise above the start (m)." in r.stdout
 
 
 def test_tutorial_shows_what_bt_skills_prints():
@@ -142,6 +147,13 @@ def test_show_ascii_and_dot():
     r = run_cli("show", "tasks/pick_cup_twice.yaml")
     assert r.returncode == 0
     assert "lift_and_return(object=cup) (subtree)" in r.stdout and "Safety[lift] (safety)" in r.stdout
+    # Blackboard keys as scoped per use; a key passed in through a parameter is the caller's.
+    assert ("plan_grasp  [reads {lift_and_return@1/pick@1/estimate}; "
+            "writes {lift_and_return@1/pick@1/grasps}]") in r.stdout
+    r = run_cli("show", "tasks/pick_cup.yaml", "--format", "json")
+    leaves = {n["kind"]: n for n in _walk(json.loads(r.stdout)) if not n["children"]}
+    assert leaves["plan_grasp"]["reads"] == ["cup"] and leaves["plan_grasp"]["writes"] == ["grasps"]
+    r = run_cli("show", "tasks/pick_cup_twice.yaml")
     r = run_cli("show", "tasks/pick_cup_twice.yaml", "--format", "dot")
     assert r.stdout.startswith("digraph bt {") and "shape=folder" in r.stdout and "shape=octagon" in r.stdout
 
