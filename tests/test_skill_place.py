@@ -169,16 +169,17 @@ def test_place_tracking_when_an_unseen_foam_pad_pushes_back_past_the_force_limit
 
 
 def test_blocked_when_the_arm_keeps_yielding_to_the_pad_longer_than_the_patience(write_task):
-    """The stiff impedance preset against the same 5000 N/m pad: the arm yields and stays yielding
-    (it does not spring back as the compliant preset does), so the protective stop lasts. Past the
-    task's patience (1 s here) the place fails with BLOCKED, naming the force limit; no person is
-    in the scene, so it is not HUMAN_BLOCKING, and no e-stop: the force stays under 1.5 x 40 N."""
-    r, _ = run_onto_pad(write_task, 5000, "max_force_n: 40, impedance: stiff, human_patience_s: 1.0")
+    """The stiff impedance preset against a 3000 N/m pad: the arm yields and stays yielding (it does
+    not spring back as the compliant preset does), so the protective stop lasts. Past the task's
+    patience (1 s here) the place fails with BLOCKED, naming the force limit; no person is in the
+    scene, so it is not HUMAN_BLOCKING, and no e-stop: the force stays under 1.5 x 40 N (peak
+    45.3 N measured; against the 5000 N/m pad the peak was 57-58 N, too near the e-stop)."""
+    r, _ = run_onto_pad(write_task, 3000, "max_force_n: 40, impedance: stiff, human_patience_s: 1.0")
     assert r["exit_code"] == 1 and reasons(r) == [("place", "BLOCKED")], r["failure"]
     m = r["failure"]["message"]
     assert m.startswith("yielding to a force above 40 N for 1.0 s, longer than the patience of 1.0 s"), m
     s = r["safety"]
-    assert not s["estop"] and s["peak_force_n"] < 60.0
+    assert not s["estop"] and s["peak_force_n"] < 52.0
     kinds = [(e["kind"], e["cause"]) for e in s["events"]]
     assert ("compliance", "force") in kinds and ("protective_stop", "force") in kinds, kinds
     cup = r["objects"]["cup"]  # still held above the pad
