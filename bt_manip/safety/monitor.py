@@ -33,7 +33,8 @@ motion node that was active.
 Time in protective stops (the arm held for a person, or yielding to a push) accumulates in
 :attr:`SafetyMonitor.protective_stop_time_s`; the tree's ``SimClock.active_now()`` subtracts it, so
 waiting for a person does not use up timeouts. A stop that lasts longer than
-``human_patience_s`` makes the Safety decorator fail the running motion with ``HUMAN_BLOCKING``.
+``human_patience_s`` makes the Safety decorator fail the running motion with ``HUMAN_BLOCKING``
+(a person too close) or ``BLOCKED`` (the arm yielding to a force all that time).
 
 Measured on the plant (``bench/bench_safety.py`` prints them again): reaction time T_r, from a cap
 change at one step to the TCP speed falling below 95 % of its value, 2 physics steps (8.3 ms at
