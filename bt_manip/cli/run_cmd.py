@@ -2,7 +2,7 @@
 
 Every run writes a rerun recording (``runs/<task>/<timestamp>-seed<N>.rrd`` unless ``--rerun PATH``;
 none with ``--no-log``) and prints its path with the command that opens it. ``--mcap PATH`` also
-writes the arm's ROS 2 topics at the control rate (see :mod:`bt_manip.log.ros2`). At the end the
+writes the arm's ROS 2 topics at every physics step (see :mod:`bt_manip.log.ros2`). At the end the
 final tree is printed with each node's status, feedback and failure reason.
 """
 
@@ -32,11 +32,11 @@ def add_parser(sub, name):
     log.add_argument("--rerun", metavar="PATH", help="write the rerun recording here (default: runs/<task>/...)")
     log.add_argument("--no-log", action="store_true", help="write no recording")
     p.add_argument("--mcap", metavar="PATH",
-                   help="also write the arm's ROS 2 topics (poses, wrench, e-stop) at the control rate as MCAP")
+                   help="also write the arm's ROS 2 topics (poses, wrench, e-stop) at every physics step as MCAP")
     p.add_argument("--trace", metavar="PATH",
                    help="write one JSON line per tick: TCP, speed and its limit, person distance, forces, e-stop, node")
     p.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
-    p.add_argument("--quiet", action="store_true", help="print only the result line")
+    p.add_argument("--quiet", action="store_true", help="leave out the final tree: print only the result (criteria, verdict, failure, safety, files)")
     return p
 
 
