@@ -36,7 +36,8 @@ def add_parser(sub, name):
     p.add_argument("--trace", metavar="PATH",
                    help="write one JSON line per tick: TCP, speed and its limit, person distance, forces, e-stop, node")
     p.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
-    p.add_argument("--quiet", action="store_true", help="leave out the final tree: print only the result (criteria, verdict, failure, safety, files)")
+    p.add_argument("--quiet", action="store_true",
+                   help="leave out the final tree: print only the result (criteria, verdict, failure, safety, files)")
     return p
 
 
