@@ -113,6 +113,8 @@ class SafetyEvent:
     def __str__(self) -> str:
         node = f" in {self.node}" if self.node else ""
         extra = f" ({self.detail})" if self.detail else ""
+        if self.cause == "collision":  # no limit to compare with: any such contact stops the arm
+            return f"{self.kind}: collision at t={self.sim_time_s:.3f} s{node}{extra}"
         rel = "under" if self.cause == "human_distance" else "over"
         return (f"{self.kind}: {self.cause} {self.value:.3g} {rel} limit {self.limit:.3g} at "
                 f"t={self.sim_time_s:.3f} s{node}{extra}")
