@@ -1,24 +1,61 @@
-"""``bt validate TASK...``: load and check task files (and library files); nothing runs."""
+"""``bt validate FILE...``: load and check task files, library files and scene files; nothing runs."""
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from ..errors import TaskError
 from ..spec.loader import is_library, load_library, load_task
+from ..yamlpos import load
 from .common import print_error
 
 
 def add_parser(sub, name):
-    p = sub.add_parser(name, help="check task files (or library files for include:) without running them")
-    p.add_argument("tasks", nargs="+", metavar="TASK", help="task YAML files")
+    p = sub.add_parser(name, help="check task files (or library files for include:, or scene files) "
+                                  "without running them")
+    p.add_argument("tasks", nargs="+", metavar="FILE",
+                   help="task, library or scene YAML files (a scene file has 'scene' and no 'tree')")
     return p
+
+
+def is_scene(path: str | Path) -> bool:
+    """True for a scene file: a top-level ``scene`` key and no ``tree`` or ``task``.
+
+    Any problem reading the file gives False: :func:`load_task` then reports it.
+    """
+    try:
+        data = load(Path(path)).data
+    except TaskError:
+        return False
+    return isinstance(data, dict) and "scene" in data and "tree" not in data and "task" not in data
+
+
+def scene_summary(path: str) -> str:
+    """``ok: FILE (scene NAME: objects ...; camera WxH; humans ...; handover partner ...)``; raises
+    :class:`TaskError` when the scene is invalid."""
+    from ..plant.scene import load_scene
+
+    try:
+        spec = load_scene(path).spec
+    except TaskError as exc:  # every problem, in file order
+        raise TaskError(sorted(exc.diagnostics, key=lambda d: (d.pos.line, d.pos.col) if d.pos else (0, 0))) from None
+    objs = ", ".join(o.name if o.perceived else f"{o.name} (not perceived)" for o in spec.objects) or "-"
+    parts = [f"objects {objs}", f"camera {spec.camera.width_px}x{spec.camera.height_px}",
+             f"humans {', '.join(h.name for h in spec.humans) or '-'}",
+             f"handover partner {spec.handover_partner.behaviour if spec.handover_partner else '-'}"]
+    if spec.obstacles:
+        parts.append(f"obstacles {', '.join(o.name for o in spec.obstacles)}")
+    return f"ok: {path} (scene {spec.scene}: {'; '.join(parts)})"
 
 
 def main(args) -> int:
     bad = 0
     for path in args.tasks:
         try:
+            if is_scene(path):
+                print(scene_summary(path))
+                continue
             if is_library(path):
                 lib = load_library(path)
                 names = ", ".join(lib.subtrees.values()) or "none"

@@ -27,7 +27,8 @@ class ObstacleSpec(Spec):
     name: str = Field(..., pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="Name, for events and logs.")
     center_m: Vec3 = Field(..., description="Centre of the box (world, m).")
     size_m: Vec3 = Field(..., description="Full extents (x, y, z) in metres.")
-    color_rgba: tuple[float, float, float, float] = (0.45, 0.45, 0.45, 1.0)
+    color_rgba: tuple[float, float, float, float] = Field((0.45, 0.45, 0.45, 1.0), description="Colour "
+                                                          "(red, green, blue, alpha), each 0-1.")
 
     @model_validator(mode="after")
     def _positive(self) -> "ObstacleSpec":

@@ -80,7 +80,8 @@ class ObjectBase(Spec):
     position_m: tuple[float, float] | None = Field(None, description="Fixed (x, y) on the table (m).")
     yaw_rad: float | Range = Field(0.0, description="Yaw (rad), or a [low, high] range.")
     friction: float | Range = Field(1.0, description="Lateral friction coefficient, or a [low, high] range.")
-    color_rgba: Rgba = (0.85, 0.35, 0.2, 1.0)
+    color_rgba: Rgba = Field((0.85, 0.35, 0.2, 1.0), description="Colour (red, green, blue, alpha), each 0-1; "
+                             "ignored by URDF objects, which keep their own.")
     perceived: bool = Field(True, description="false: the camera's segmentation does not report it (an "
                             "unmodelled obstacle that perception and planning know nothing about).")
 
@@ -107,9 +108,9 @@ class ObjectBase(Spec):
 class CylinderObject(ObjectBase):
     """An upright cylinder: a cup, a can, a bottle."""
 
-    shape: Literal["cylinder"]
-    radius_m: float = Field(..., gt=0.005, le=0.3)
-    height_m: float = Field(..., gt=0.005, le=0.6)
+    shape: Literal["cylinder"] = Field(..., description="Selects this object type.")
+    radius_m: float = Field(..., gt=0.005, le=0.3, description="Radius of the cylinder (m).")
+    height_m: float = Field(..., gt=0.005, le=0.6, description="Height of the cylinder; it stands on the table (m).")
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
     default_category: ClassVar[str] = "cylinder"
 
@@ -125,7 +126,7 @@ class CylinderObject(ObjectBase):
 class BoxObject(ObjectBase):
     """A box resting on its largest face."""
 
-    shape: Literal["box"]
+    shape: Literal["box"] = Field(..., description="Selects this object type.")
     size_m: Vec3 = Field(..., description="Full extents (x, y, z) in metres.")
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
     default_category: ClassVar[str] = "box"
@@ -144,9 +145,9 @@ class BoxObject(ObjectBase):
 class UrdfObject(ObjectBase):
     """An object from a URDF file (pybullet_data path or relative to the scene file)."""
 
-    shape: Literal["urdf"]
-    urdf: str
-    scale: float = Field(1.0, gt=0, le=10.0)
+    shape: Literal["urdf"] = Field(..., description="Selects this object type.")
+    urdf: str = Field(..., description="URDF file: relative to the scene file, else a pybullet_data path.")
+    scale: float = Field(1.0, gt=0, le=10.0, description="Scale factor applied to the whole URDF.")
     footprint_m: float = Field(..., gt=0, le=1.0, description="Radius of the object's footprint (m), for placement.")
     z_offset_m: float = Field(0.0, ge=-0.5, le=0.5, description="Height of the URDF origin above the table (m).")
     mass_kg: float | Range | None = Field(None, description="Override the URDF mass (kg).")
@@ -166,31 +167,31 @@ SceneObject = Annotated[Union[CylinderObject, BoxObject, UrdfObject], Field(disc
 
 
 class RobotSpec(Spec):
-    base_position_m: Vec3 = (0.0, 0.0, 0.625)
-    base_yaw_rad: float = 0.0
-    finger_friction: float = Field(1.0, gt=0, le=5.0)
+    base_position_m: Vec3 = Field((0.0, 0.0, 0.625), description="Position of the Panda's base in the world (m).")
+    base_yaw_rad: float = Field(0.0, description="Yaw of the Panda's base about the world z axis (rad).")
+    finger_friction: float = Field(1.0, gt=0, le=5.0, description="Lateral friction coefficient of the finger pads.")
     wrist_force_noise_n: float = Field(
         0.0, ge=0, le=10.0, description="Standard deviation of white noise on each wrist force axis (N).")
 
 
 class TableSpec(Spec):
-    urdf: str = "table/table.urdf"
-    position_m: Vec3 = (0.5, 0.0, 0.0)
+    urdf: str = Field("table/table.urdf", description="Table URDF: relative to the scene file, else a pybullet_data path.")
+    position_m: Vec3 = Field((0.5, 0.0, 0.0), description="Position of the table URDF's origin (m); the top is centred above it.")
     top_height_m: float = Field(0.625, gt=0, description="Height of the table top surface (m).")
     size_m: tuple[float, float] = Field((1.5, 1.0), description="Extent (x, y) of the table top (m).")
 
 
 class PhysicsSpec(Spec):
-    time_step_s: float = Field(1.0 / 240.0, gt=0, le=0.01)
-    solver_iterations: int = Field(50, ge=20, le=500)
-    gravity_mps2: float = Field(9.81, gt=0)
+    time_step_s: float = Field(1.0 / 240.0, gt=0, le=0.01, description="Physics step (s); the safety monitor runs at every step.")
+    solver_iterations: int = Field(50, ge=20, le=500, description="Iterations of pybullet's constraint solver per step.")
+    gravity_mps2: float = Field(9.81, gt=0, description="Gravity, pointing down the world z axis (m/s^2).")
 
 
 class Intrinsics(Spec):
     """Pinhole intrinsics in pixels (OpenCV convention: x right, y down, principal point)."""
 
-    fx_px: float = Field(..., gt=1)
-    fy_px: float = Field(..., gt=1)
+    fx_px: float = Field(..., gt=1, description="Focal length along x (px).")
+    fy_px: float = Field(..., gt=1, description="Focal length along y (px).")
     cx_px: float = Field(..., description="Principal point x (px).")
     cy_px: float = Field(..., description="Principal point y (px).")
 
@@ -201,13 +202,13 @@ class CameraSpec(Spec):
     position_m: Vec3 = Field((0.95, 0.0, 1.45), description="Camera centre in the world (m).")
     target_m: Vec3 = Field((0.45, 0.0, 0.63), description="Point the optical axis passes through (m).")
     up: Vec3 = Field((0.0, 0.0, 1.0), description="World direction that is 'up' in the image.")
-    width_px: int = Field(320, ge=32, le=1280)
-    height_px: int = Field(240, ge=32, le=960)
+    width_px: int = Field(320, ge=32, le=1280, description="Image width (px).")
+    height_px: int = Field(240, ge=32, le=960, description="Image height (px).")
     vertical_fov_deg: float | None = Field(None, gt=5, lt=150, description="Vertical field of view (deg); "
                                            "default 45 when no intrinsics are given.")
     intrinsics: Intrinsics | None = Field(None, description="Pinhole intrinsics instead of a field of view.")
-    near_m: float = Field(0.05, gt=0, le=1.0)
-    far_m: float = Field(4.0, gt=0.1, le=50.0)
+    near_m: float = Field(0.05, gt=0, le=1.0, description="Near clipping distance (m).")
+    far_m: float = Field(4.0, gt=0.1, le=50.0, description="Far clipping distance (m); must be above near_m.")
     depth_noise_std_m: float = Field(0.001, ge=0, le=0.05, description="Depth noise std at 1 m range (m); "
                                      "it grows with the square of the range.")
 
@@ -250,7 +251,7 @@ class HandoverPartnerSpec(Spec):
     pull_direction: Vec3 = Field(..., description="Direction the person pulls in (world, towards the person).")
     reach_radius_m: float = Field(0.35, gt=0, le=2.0, description="Object distance from the rest position "
                                   "at which the hand starts to reach (m).")
-    reach_speed_mps: float = Field(0.3, gt=0, le=2.0)
+    reach_speed_mps: float = Field(0.3, gt=0, le=2.0, description="Speed of the hand as it reaches and returns (m/s).")
     hand_gap_m: float = Field(0.04, ge=0.02, le=0.2, description="Gap kept between hand and object (m).")
     delay_s: float | Range = Field((0.3, 1.5), description="Wait after reaching before pulling (s).")
     pull_force_n: float | Range = Field((8.0, 20.0), description="Peak pull force (N).")
@@ -270,13 +271,14 @@ class HandoverPartnerSpec(Spec):
 
 class SceneSpec(Spec):
     scene: str = Field(..., description="Scene name.")
-    description: str = ""
-    physics: PhysicsSpec = PhysicsSpec()
-    robot: RobotSpec = RobotSpec()
-    table: TableSpec = TableSpec()
-    camera: CameraSpec = CameraSpec()
-    objects: tuple[SceneObject, ...] = ()
-    handover_partner: HandoverPartnerSpec | None = None
+    description: str = Field("", description="One line for people: what the scene is for.")
+    physics: PhysicsSpec = Field(PhysicsSpec(), description="Simulation step, solver and gravity.")
+    robot: RobotSpec = Field(RobotSpec(), description="Where the Panda stands, finger friction, wrist sensor noise.")
+    table: TableSpec = Field(TableSpec(), description="The table the objects stand on.")
+    camera: CameraSpec = Field(CameraSpec(), description="The fixed RGB-D camera perception uses.")
+    objects: tuple[SceneObject, ...] = Field((), description="Things on the table; tasks name them.")
+    handover_partner: HandoverPartnerSpec | None = Field(None, description="A hand that takes an object "
+                                                         "from the robot (for handover).")
     min_separation_m: float = Field(0.03, ge=0, le=0.5, description="Free gap between placed objects (m).")
     humans: tuple[HumanSpec, ...] = Field((), description="People in the scene (see bt_manip.plant.human).")
     obstacles: tuple[ObstacleSpec, ...] = Field((), description="Unmodelled fixed boxes: no object, no "
