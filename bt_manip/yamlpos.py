@@ -144,6 +144,8 @@ def loads(text: str, file: str = "<string>") -> Doc:
         mark = exc.problem_mark or exc.context_mark
         pos = SourcePos(file, mark.line + 1, mark.column + 1) if mark else SourcePos(file, 1, 1)
         problem = exc.problem or exc.context or "invalid YAML"
+        if "'\\t'" in problem:
+            problem += " (YAML indents with spaces only: replace the tab with spaces)"
         raise TaskError.at(pos, "", f"YAML syntax error: {problem}") from None
     except yaml.YAMLError as exc:  # pragma: no cover - reader errors without marks
         raise TaskError.at(SourcePos(file, 1, 1), "", f"YAML error: {exc}") from None

@@ -64,6 +64,11 @@ def test_yaml_syntax_error(write_task):
     p = write_task("task: a\ntree: {sequence: [success\n")
     (msg,) = messages(p)
     assert msg.startswith(f"{p}:3:1: YAML syntax error")
+    # A tab where YAML wants indentation says how to fix it.
+    p = write_task("task: a\ntree:\n\tsuccess\n", "tab.yaml")
+    (msg,) = messages(p)
+    assert msg == (f"{p}:3:1: YAML syntax error: found character '\\t' that cannot start any token "
+                   "(YAML indents with spaces only: replace the tab with spaces)"), msg
 
 
 def test_empty_file_and_non_mapping_root(write_task):
