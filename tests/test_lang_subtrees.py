@@ -271,6 +271,10 @@ def test_parameter_reference_outside_a_subtree(tmp_path):
     msg = messages(p)[0]  # (the unsubstituted text then also fails the reason pattern)
     assert msg == (f"{p}:2:26: tree.failure.reason: '$why' refers to a subtree parameter, but this is not "
                    "inside a subtree (write '$$why' for a literal '$')")
+    # A node written as a parameter reference is reported once, not again as an unknown kind.
+    p = write(tmp_path, "t2.yaml", "task: t\ntree:\n  sequence:\n    - $objekt\n")
+    assert messages(p) == [f"{p}:4:7: tree.sequence[0]: '$objekt' refers to a subtree parameter, but this is not "
+                           "inside a subtree (write '$$objekt' for a literal '$')"]
 
 
 def test_duplicate_subtree_across_files(tmp_path):

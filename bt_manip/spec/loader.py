@@ -153,6 +153,8 @@ class _Parser:
         if kind in self.lib.subtrees:
             return self.use(kind, body, src, bd, bi, kind_pos)
         nt = self.registry.get(kind)
+        if nt is None and kind.startswith("$") and any(str(e.pos) == str(kind_pos) for e in self.errors):
+            return self.broken(src, bd, bi, kind_pos, body)  # a parameter reference, reported already
         if nt is None or not nt.spec.written:
             written = [k for k in self.registry.kinds() if self.registry.get(k).spec.written]
             hint = did_you_mean(kind, written + list(self.lib.subtrees))
