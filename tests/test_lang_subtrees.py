@@ -165,6 +165,14 @@ def test_include_missing_file_names_the_path_tried(tmp_path):
     assert msg == f"{p}:2:11: include[0]: include file not found: lib/none.yaml (tried {tmp_path}/lib/none.yaml)"
 
 
+def test_including_a_task_file_is_one_error_at_the_include(tmp_path):
+    write(tmp_path, "other.yaml", "task: other\ntree: success\n")
+    p = write(tmp_path, "t.yaml", "task: t\ninclude: [other.yaml]\ntree: success\n")
+    (msg,) = messages(p)
+    assert msg.startswith(f"{p}:2:11: include[0]: other.yaml is a task file (it has 'task' and 'tree'), not a "
+                          "library: include takes files with only 'description', 'include' and 'subtrees'"), msg
+
+
 # -- errors, each at its place ---------------------------------------------------------------------
 def test_argument_errors_at_the_use_site(tmp_path):
     p = write(tmp_path, "t.yaml", "task: t\n" + textwrap.dedent(STORE) + textwrap.dedent("""\

@@ -297,6 +297,13 @@ def collect_includes(
         from .task import LibraryHeader
         from .validate import diagnostics_from
 
+        if "task" in sdata or "tree" in sdata:
+            # A task, not a library: one error at the include line, not one per task key.
+            errors.append(_err(doc, ipath, f"{item} is a task file (it has "
+                               f"{' and '.join(repr(k) for k in ('task', 'tree') if k in sdata)}), not a library: "
+                               "include takes files with only 'description', 'include' and 'subtrees'; move the "
+                               "subtrees you want to share into a library file (see tasks/lib/pick_place.yaml)"))
+            continue
         try:
             LibraryHeader.model_validate(sdata)
         except pydantic.ValidationError as exc:
