@@ -33,6 +33,16 @@ CASES = {
         {"t.yaml": "task: a\ntree:\n  repeat: {count: twice, child: success}\n"},
         ["{d}/t.yaml:3:19: tree.repeat.count: expected an integer (got 'twice')"],
     ),
+    "parallel_synchronise_with_success_on_one": (
+        {"t.yaml": "task: a\ntree:\n  parallel: {policy: success_on_one, synchronise: true, children: [success]}\n"},
+        ["{d}/t.yaml:3:13: tree.parallel: 'synchronise' applies to policy success_on_all only (success_on_one "
+         "ends at the first success); leave it out"],
+    ),
+    "guard_that_never_finishes": (
+        {"t.yaml": "task: a\ntree:\n  guard: {condition: running, child: success}\n"},
+        ["{d}/t.yaml:3:22: tree.guard.condition: the condition 'running' never finishes: the guard would never "
+         "tick its child; use a condition that succeeds or fails (check, human_clear, object_in_gripper, success)"],
+    ),
     "out_of_range": (
         {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
         ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 s (got -1 s)"],

@@ -12,7 +12,7 @@ from typing import Iterator, Literal
 
 import py_trees
 from py_trees.common import Status
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..builder import reason_of
 from ..errors import did_you_mean
@@ -73,6 +73,13 @@ class ParallelSpec(CompositeSpec):
         "success_on_all", description="success_on_all: SUCCESS when every child has succeeded; "
         "success_on_one: SUCCESS when one has.")
     synchronise: bool = Field(True, description="Skip children that already succeeded (success_on_all only).")
+
+    @model_validator(mode="after")
+    def _synchronise_only_for_all(self) -> "ParallelSpec":
+        if self.policy == "success_on_one" and "synchronise" in self.model_fields_set:
+            raise ValueError("'synchronise' applies to policy success_on_all only (success_on_one ends at the "
+                             "first success); leave it out")
+        return self
 
 
 def make_sequence(spec: SequenceSpec, ctx, children):

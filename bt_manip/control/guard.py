@@ -35,6 +35,10 @@ class GuardSpec(NodeSpec):
         if reg is None:
             return []
         for node in self.condition.walk():
+            if node.kind == "running":
+                return [("condition", "the condition 'running' never finishes: the guard would never tick its "
+                                      "child; use a condition that succeeds or fails (check, human_clear, "
+                                      "object_in_gripper, success)")]
             nt = reg.get(node.kind)
             if nt is not None and nt.motion:
                 return [("condition", f"the condition of a guard must not move the robot ('{node.kind}' at "
