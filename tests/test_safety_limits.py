@@ -62,7 +62,7 @@ def test_tightening_is_accepted_and_derived_limits_follow(write_task):
 def test_stiffness_outside_the_clamp_and_disordered_distances_are_rejected(write_task):
     p = write_task("task: t\nsafety: {impedance_stiffness_npm: [100, 5, 3000]}\ntree: success\n")
     (msg,) = messages(p)
-    assert "stiffness along y is 5.0 N/m; it must be within 10..2000 N/m" in msg
+    assert "stiffness out of range along y 5 N/m, z 3000 N/m; each must be within 10..2000 N/m" in msg
     p = write_task("task: t\nsafety: {estop_distance_m: 0.4}\ntree: success\n", name="u.yaml")
     (msg,) = messages(p)
     assert "estop_distance_m < protective_stop_distance_m < full_speed_distance_m (got 0.4 < 0.3 < 2.0)" in msg

@@ -117,9 +117,10 @@ class SafetySpec(Spec):
         if value is None:
             return value
         lo, hi = STIFFNESS_RANGE_NPM
-        for axis, k in zip("xyz", value):
-            if not lo <= k <= hi:
-                raise ValueError(f"stiffness along {axis} is {k} N/m; it must be within {lo:g}..{hi:g} N/m")
+        bad = [f"{axis} {k:g} N/m" for axis, k in zip("xyz", value) if not lo <= k <= hi]
+        if bad:
+            raise ValueError(f"stiffness out of range along {', '.join(bad)}; each must be within "
+                             f"{lo:g}..{hi:g} N/m")
         return value
 
     @model_validator(mode="after")
