@@ -395,3 +395,36 @@ def test_for_each_not_a_list_at_load(tmp_path):
     with pytest.raises(TaskError) as ei:
         bt_manip.load_task(p)
     assert f"{p}:4:21: tree.for_each.items: the task's blackboard sets '{{xs}}' to 3, not a list" == str(ei.value)
+
+
+def test_retry_says_which_attempt_and_why(write_task):
+    """The retry's message counts attempts and names the last failure's reason."""
+    from bt_manip.runner import run_task
+
+    class Final:
+        def on_start(self, run):
+            self.root = run.tree.root
+
+        def on_tick(self, run):
+            pass
+
+        def on_end(self, run, report):
+            self.message = self.root.feedback_message
+
+    ok = write_task("""\
+        task: t
+        blackboard: {n: 0}
+        tree:
+          retry:
+            attempts: 3
+            child:
+              selector:
+                - check: {key: "{n}", op: ge, value: 1}
+                - sequence: [{set_value: {key: "{n}", value: 1}}, {failure: {reason: NOT_YET}}]
+        """)
+    f = Final()
+    assert run_task(bt_manip.load_task(ok), observers=[f])["exit_code"] == 0
+    assert f.message == "succeeded on attempt 2 of 3"
+    bad = write_task("task: t\ntree:\n  retry: {attempts: 2, child: {failure: {reason: NOT_YET}}}\n", "bad.yaml")
+    r = run_task(bt_manip.load_task(bad), observers=[f])
+    assert r["exit_code"] == 1 and f.message == "failed all 2 attempts (last: NOT_YET)"

@@ -62,8 +62,31 @@ class ForceFailureSpec(DecoratorSpec):
                         description="Failure reason when the child succeeded.")
 
 
+class Retry(py_trees.decorators.Retry):
+    """py_trees' Retry, with a feedback message that counts attempts and names the last failure."""
+
+    def update(self) -> Status:
+        status = super().update()
+        n, failed = self.num_failures, self.failures
+        if status == Status.SUCCESS:
+            self.feedback_message = f"succeeded on attempt {failed + 1} of {n}"
+        elif status == Status.FAILURE:
+            self.feedback_message = f"failed all {n} attempts (last: {_reason(self.decorated)})"
+        elif self.decorated.status == Status.FAILURE:
+            self.feedback_message = f"attempt {failed} of {n} failed ({_reason(self.decorated)}); trying again"
+        else:
+            self.feedback_message = f"attempt {failed + 1} of {n}"
+        return status
+
+
+def _reason(node) -> str:
+    from ..builder import reason_of
+
+    return reason_of(node) or "FAILURE"
+
+
 def make_retry(spec: RetrySpec, ctx, child):
-    return py_trees.decorators.Retry(ctx.name, child, num_failures=spec.attempts)
+    return Retry(ctx.name, child, num_failures=spec.attempts)
 
 
 def make_repeat(spec: RepeatSpec, ctx, child):
