@@ -107,6 +107,7 @@ def test_partly_hidden_cup_is_uncertain_not_confidently_wrong(write_task):
     r = run_task(bt_manip.load_task(p), seed=3)
     assert r["exit_code"] == 1 and r["failure"]["reason"] == "UNCERTAIN", r["failure"]
     assert r["failure"]["message"].startswith("cup: position uncertainty ")
+    assert r["failure"]["message"].endswith("% of its outline behind a nearer object)"), r["failure"]["message"]
 
 
 def _task(write_task, scene_text: str, tree: str):

@@ -108,7 +108,8 @@ def test_detect_object_uncertain_when_cut_by_the_image_border(write_task):
     assert r["exit_code"] == 1 and reasons(r) == [("detect_object", "UNCERTAIN")]
     f = r["failure"]
     assert f["node"] == "tree.sequence[1].detect_object"
-    assert f["message"].startswith("cup_b: position uncertainty") and "above 10.0 mm" in f["message"]
+    assert f["message"].startswith("cup_b: position uncertainty") and " above 10 mm (" in f["message"]
+    assert f["message"].endswith(" points; cut by the image border)"), f["message"]
     assert r["ticks"] == 1  # one frame each, within the tick
 
 

@@ -79,7 +79,7 @@ def print_summary(report: dict, args=None) -> None:
     workers = report["workers"] if report["workers"] is not None else "cluster"
     print(f"{report['task']}: {report['successes']}/{report['episodes']} succeeded "
           f"({100 * report['success_rate']:.1f}%, Wilson 95% [{100 * lo:.1f}%, {100 * hi:.1f}%]); "
-          f"seeds {s0}-{s1}, {report['backend']} backend, {workers} workers, "
+          f"seeds {s0}-{s1}, {report['backend']} backend, {workers} worker{'' if workers == 1 else 's'}, "
           f"{report['wall_time_s']:.1f} s wall ({report['episodes_per_s']:.2f} episodes/s)")
     if report["failures_by_reason"]:
         rows = {r["seed"]: r for r in report["per_episode"]}

@@ -84,8 +84,11 @@ class DetectObject(Skill):
                 return self.fail("NO_OBJECT", f"no object of {what} left outside the containers{extra}")
         best: ObjectEstimate = min(cands, key=lambda e: e.uncertainty_m)
         if best.uncertainty_m > s.max_uncertainty_m:
-            return self.fail("UNCERTAIN", f"{best.name}: position uncertainty {best.uncertainty_m * 1000:.1f} mm "
-                             f"above {s.max_uncertainty_m * 1000:.1f} mm ({best.n_points} points; mostly hidden?)")
+            hidden = best.features.get("occluded_outline")
+            why = (f"{hidden:.0%} of its outline behind a nearer object" if hidden
+                   else "cut by the image border" if best.features.get("truncated") else "mostly hidden?")
+            return self.fail("UNCERTAIN", f"{best.name}: position uncertainty {best.uncertainty_m * 1000:.3g} mm "
+                             f"above {s.max_uncertainty_m * 1000:.3g} mm ({best.n_points} points; {why})")
         self.write("output", best)
         x, y, z = best.position_m
         dims = ", ".join(f"{k[:-2]} {v:.3f}" for k, v in best.size_m.items())

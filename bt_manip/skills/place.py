@@ -217,7 +217,7 @@ class Place(Skill):
                     self._release(f"target height reached without contact (force rise {w.rise_n:.1f} N)")
         if self.state == "settle" and self.now() - self.t_state >= 0.1:
             self._release(f"contact at t={w.t_contact:.2f} s, {self.surface_gap() * 1000:+.1f} mm from the expected "
-                          f"surface, peak rise {w.peak_n:.1f} N")
+                          f"surface, peak rise {w.peak_n:.1f} N (unfiltered, per step)")
         if self.state == "release":
             width = arm.gripper_width()
             left, right = self.plant.finger_contacts()
