@@ -311,3 +311,16 @@ def test_blackboard_values_judged_only_when_clearly_wrong(tmp_path, capsys):
     err = capsys.readouterr().err
     assert (f"error: {p}:5:21: tree.approach.grasp: the task's blackboard sets '{{g}}' to [1, 2] (a list); "
             "approach.grasp needs one grasp (Grasp) or a ranked list of grasps (list[Grasp])") in err
+
+
+def test_unknown_flag_shows_the_commands_own_usage(capsys):
+    from bt_manip.cli.main import run_main
+
+    with pytest.raises(SystemExit) as exc:
+        run_main([str(PICK_TASK), "--bogus"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: bt-run [-h] [--seed SEED]") and "bt-run: error: unrecognized arguments: --bogus" in err
+    with pytest.raises(SystemExit) as exc:
+        main(["validate", str(PICK_TASK), "--bogus"])
+    assert exc.value.code == 2 and "bt validate: error: unrecognized arguments: --bogus" in capsys.readouterr().err

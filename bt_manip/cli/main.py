@@ -25,14 +25,18 @@ COMMANDS = {
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bt", description="Behaviour-tree manipulation tasks on a pybullet plant.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, mod in COMMANDS.items():
-        mod.add_parser(sub, name)
+    parser.commands = {name: mod.add_parser(sub, name) for name, mod in COMMANDS.items()}  # type: ignore[attr-defined]
     return parser
 
 
 def _dispatch(argv: list[str] | None, prog_prefix: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args((prog_prefix or []) + list(sys.argv[1:] if argv is None else argv))
+    args, extra = parser.parse_known_args((prog_prefix or []) + list(sys.argv[1:] if argv is None else argv))
+    if extra:  # reported by the command's own parser, so its usage is shown (not the top-level one)
+        sub = parser.commands[args.command]
+        if prog_prefix:
+            sub.prog = "bt-run"
+        sub.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(COMMANDS[args.command].main(args) or 0)
     except TaskError as exc:
