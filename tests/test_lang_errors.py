@@ -43,6 +43,13 @@ CASES = {
         ["{d}/t.yaml:3:22: tree.guard.condition: the condition 'running' never finishes: the guard would never "
          "tick its child; use a condition that succeeds or fails (check, human_clear, object_in_gripper, success)"],
     ),
+    "handed_over_without_a_partner": (
+        {"t.yaml": "task: a\nscene: s.yaml\ntree: success\nsuccess:\n  - handed_over: {object: cup}\n",
+         "s.yaml": "scene: s\nobjects:\n  - {name: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, "
+                   "position_m: [0.5, 0.0]}\n"},
+        ["{d}/t.yaml:5:18: success[0].handed_over: handed_over is judged on the scene's handover partner, and scene "
+         "s.yaml has none (see sim/table_cup_handover.yaml)"],
+    ),
     "out_of_range": (
         {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
         ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 s (got -1 s)"],

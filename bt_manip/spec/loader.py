@@ -552,6 +552,11 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
         for c in criteria:
             if c is not None:
                 p.add_all(_criterion_objects(c, names, scene_label, doc))
+                base = tuple(_crit_path(c))
+                if base[-1] == "handed_over" and scene.spec.handover_partner is None:
+                    p.add(Diagnostic(doc.pos(base), format_path(base),
+                                     f"handed_over is judged on the scene's handover partner, and scene "
+                                     f"{scene_label} has none (see sim/table_cup_handover.yaml)"))
     elif any(c is not None for c in criteria) and scene_path is None and scene_override is None:
         p.add(Diagnostic(doc.key_pos(("success",)), "success",
                          "success criteria are judged on the plant: the task needs a 'scene'"))
