@@ -33,6 +33,23 @@ CASES = {
         {"t.yaml": "task: a\ntree:\n  repeat: {count: twice, child: success}\n"},
         ["{d}/t.yaml:3:19: tree.repeat.count: expected an integer (got 'twice')"],
     ),
+    "parallel_synchronise_with_success_on_one": (
+        {"t.yaml": "task: a\ntree:\n  parallel: {policy: success_on_one, synchronise: true, children: [success]}\n"},
+        ["{d}/t.yaml:3:13: tree.parallel: 'synchronise' applies to policy success_on_all only (success_on_one "
+         "ends at the first success); leave it out"],
+    ),
+    "guard_that_never_finishes": (
+        {"t.yaml": "task: a\ntree:\n  guard: {condition: running, child: success}\n"},
+        ["{d}/t.yaml:3:22: tree.guard.condition: the condition 'running' never finishes: the guard would never "
+         "tick its child; use a condition that succeeds or fails (check, human_clear, object_in_gripper, success)"],
+    ),
+    "handed_over_without_a_partner": (
+        {"t.yaml": "task: a\nscene: s.yaml\ntree: success\nsuccess:\n  - handed_over: {object: cup}\n",
+         "s.yaml": "scene: s\nobjects:\n  - {name: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, "
+                   "position_m: [0.5, 0.0]}\n"},
+        ["{d}/t.yaml:5:18: success[0].handed_over: handed_over is judged on the scene's handover partner, and scene "
+         "s.yaml has none (see sim/table_cup_handover.yaml)"],
+    ),
     "out_of_range": (
         {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
         ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 s (got -1 s)"],
@@ -301,3 +318,16 @@ def test_blackboard_values_judged_only_when_clearly_wrong(tmp_path, capsys):
     err = capsys.readouterr().err
     assert (f"error: {p}:5:21: tree.approach.grasp: the task's blackboard sets '{{g}}' to [1, 2] (a list); "
             "approach.grasp needs one grasp (Grasp) or a ranked list of grasps (list[Grasp])") in err
+
+
+def test_unknown_flag_shows_the_commands_own_usage(capsys):
+    from bt_manip.cli.main import run_main
+
+    with pytest.raises(SystemExit) as exc:
+        run_main([str(PICK_TASK), "--bogus"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: bt-run [-h] [--seed SEED]") and "bt-run: error: unrecognized arguments: --bogus" in err
+    with pytest.raises(SystemExit) as exc:
+        main(["validate", str(PICK_TASK), "--bogus"])
+    assert exc.value.code == 2 and "bt validate: error: unrecognized arguments: --bogus" in capsys.readouterr().err

@@ -165,6 +165,14 @@ def test_include_missing_file_names_the_path_tried(tmp_path):
     assert msg == f"{p}:2:11: include[0]: include file not found: lib/none.yaml (tried {tmp_path}/lib/none.yaml)"
 
 
+def test_including_a_task_file_is_one_error_at_the_include(tmp_path):
+    write(tmp_path, "other.yaml", "task: other\ntree: success\n")
+    p = write(tmp_path, "t.yaml", "task: t\ninclude: [other.yaml]\ntree: success\n")
+    (msg,) = messages(p)
+    assert msg.startswith(f"{p}:2:11: include[0]: other.yaml is a task file (it has 'task' and 'tree'), not a "
+                          "library: include takes files with only 'description', 'include' and 'subtrees'"), msg
+
+
 # -- errors, each at its place ---------------------------------------------------------------------
 def test_argument_errors_at_the_use_site(tmp_path):
     p = write(tmp_path, "t.yaml", "task: t\n" + textwrap.dedent(STORE) + textwrap.dedent("""\
@@ -271,6 +279,10 @@ def test_parameter_reference_outside_a_subtree(tmp_path):
     msg = messages(p)[0]  # (the unsubstituted text then also fails the reason pattern)
     assert msg == (f"{p}:2:26: tree.failure.reason: '$why' refers to a subtree parameter, but this is not "
                    "inside a subtree (write '$$why' for a literal '$')")
+    # A node written as a parameter reference is reported once, not again as an unknown kind.
+    p = write(tmp_path, "t2.yaml", "task: t\ntree:\n  sequence:\n    - $objekt\n")
+    assert messages(p) == [f"{p}:4:7: tree.sequence[0]: '$objekt' refers to a subtree parameter, but this is not "
+                           "inside a subtree (write '$$objekt' for a literal '$')"]
 
 
 def test_duplicate_subtree_across_files(tmp_path):
