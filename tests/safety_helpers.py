@@ -50,3 +50,14 @@ class StepProbe:
 
     def series(self, key: str) -> np.ndarray:
         return np.array([r[key] for r in self.rows])
+
+
+def yield_along_push(probe: "StepProbe") -> np.ndarray:
+    """The impedance offset that went farthest, checked to be > 5 cm and within ~45 deg of the mean
+    push (the external force while compliant and above 10 N)."""
+    off = probe.series("offset")
+    push = np.mean([row["F"] for row in probe.rows if row["compliant"] and row["force"] > 10], axis=0)
+    far = off[np.argmax(np.linalg.norm(off, axis=1))]
+    assert np.linalg.norm(far) > 0.05
+    assert np.dot(far, push) / (np.linalg.norm(far) * np.linalg.norm(push)) > 0.7
+    return far

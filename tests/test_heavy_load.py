@@ -24,7 +24,7 @@ import bt_manip
 from bt_manip.runner import run_task
 
 from .conftest import ROOT
-from .safety_helpers import StepProbe
+from .safety_helpers import StepProbe, yield_along_push
 
 PLUGIN = ROOT / "tests" / "safety_plugin.py"
 G = 9.81
@@ -114,11 +114,7 @@ def test_a_push_on_the_hand_holding_3_kg_is_still_felt_and_yielded_to(write_task
     assert any(e["kind"] == "compliance_end" for e in s["events"])
     assert 40.0 < s["peak_force_n"] <= 60.0
     # Yielded along the push, far.
-    off = probe.series("offset")
-    push = np.mean([row["F"] for row in probe.rows if row["compliant"] and row["force"] > 10], axis=0)
-    far = off[np.argmax(np.linalg.norm(off, axis=1))]
-    assert np.linalg.norm(far) > 0.05
-    assert np.dot(far, push) / (np.linalg.norm(far) * np.linalg.norm(push)) > 0.7
+    yield_along_push(probe)
 
 
 def test_a_push_on_the_hand_holding_3_kg_stops_a_stiff_arm(write_task):

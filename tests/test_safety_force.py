@@ -17,7 +17,7 @@ import bt_manip
 from bt_manip.runner import run_task
 
 from .conftest import ROOT, SIM
-from .safety_helpers import PICK, StepProbe, indent
+from .safety_helpers import PICK, StepProbe, indent, yield_along_push
 
 PLUGIN = ROOT / "tests" / "safety_plugin.py"
 
@@ -50,11 +50,7 @@ def test_push_during_a_handover_hold_yields_along_the_push(write_task):
     assert 40.0 < s["peak_force_n"] <= 60.0
     # The arm yielded along the push, and did not come back toward the person: once the push was
     # over it held where it had been pushed to (the hold's speed cap is zero).
-    off = probe.series("offset")
-    push = np.mean([row["F"] for row in probe.rows if row["compliant"] and row["force"] > 10], axis=0)
-    far = off[np.argmax(np.linalg.norm(off, axis=1))]
-    assert np.linalg.norm(far) > 0.05
-    assert np.dot(far, push) / (np.linalg.norm(far) * np.linalg.norm(push)) > 0.7
+    far = yield_along_push(probe)
     tcp = probe.series("tcp")
     assert np.linalg.norm((tcp[-1] - tcp[0]) - far) < 0.02
     assert r["safety"]["speed_violation_steps"] == 0 and r["safety"]["link_speed_violation_steps"] == 0
