@@ -209,7 +209,10 @@ def make_report(run: Run, timed_out: bool) -> dict:
     if plant is not None and run.status not in ("ERROR",):
         for c in task.success:
             ct = task.registry.criterion(c.kind)
-            ok, measured = ct.evaluate(c.spec, plant)
+            try:
+                ok, measured = ct.evaluate(c.spec, plant)
+            except Exception as exc:  # a plugin's criterion that raises: judged failed, the report kept
+                ok, measured = False, {"error": f"{type(exc).__name__}: {exc}"}
             criteria.append({"name": c.kind, "ok": bool(ok), "value": measured,
                              "spec": c.spec.model_dump(mode="json")})
     monitor = ctx.monitor

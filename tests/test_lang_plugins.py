@@ -232,3 +232,36 @@ def test_wipe_spec_errors_at_load(tmp_path):
         with pytest.raises(TaskError) as ei:
             bt_manip.load_task(task)
         assert str(ei.value) == f"{task}:{expected}"
+
+
+def test_a_plugin_criterion_that_raises_is_judged_failed_and_the_report_kept(tmp_path):
+    """A success criterion from a plugin that raises after the run: the criterion is failed with the
+    error, the run exits 1, and the report is written (it used to be an internal error, no report)."""
+    _plugin(tmp_path, '''\
+        from pydantic import BaseModel, ConfigDict
+
+
+        class NeverSpec(BaseModel):
+            model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+        def never(spec, plant):
+            """Raises: a bug in a plugin's criterion."""
+            raise RuntimeError("criterion bug")
+
+
+        def register(registry):
+            registry.register_criterion("never", NeverSpec, never)
+        ''', "crit.py")
+    p = tmp_path / "tasks" / "t.yaml"
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(f"task: t\nscene: {SIM}/table_cup.yaml\nplugins: [../plugins/crit.py]\ntree: success\n"
+                 "success:\n  - never: {}\n")
+    report = tmp_path / "r.json"
+    r = run_cli("run", str(p), "--no-log", "--report", str(report))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr
+    rep = json.loads(report.read_text())
+    (c,) = rep["criteria"]
+    assert c["name"] == "never" and c["ok"] is False and c["value"] == {"error": "RuntimeError: criterion bug"}
+    assert rep["failure"]["message"] == "tree succeeded but criteria failed: never"

@@ -40,7 +40,7 @@ class CriterionUse(BaseModel):
     model_config = ConfigDict(frozen=True, arbitrary_types_allowed=True)
 
     kind: str
-    spec: Spec
+    spec: BaseModel  # the criterion's model: bt_manip.Spec or any strict pydantic model of a plugin
     src: SourcePos | None = None
     path: str = ""
 
