@@ -216,7 +216,7 @@ def test_validate_reports_a_bad_scene_at_its_positions(tmp_path):
     errors = r.stderr.splitlines()
     assert errors[-1] == "1 of 2 files are invalid"
     assert errors[:-1] == [
-        f"error: {f}:5:68: objects[1].positon_m: unknown key 'positon_m'",
+        f"error: {f}:5:68: objects[1].positon_m: unknown key 'positon_m' (did you mean 'position_m'?)",
         f"error: {f}:6:20: camera.width_px: must be >= 32 (got 10)",
     ], r.stderr
     assert r.stdout.startswith("ok: sim/table_cup.yaml")

@@ -121,12 +121,18 @@ def describe(err: dict, model_fields: list[str] | None = None, n_values: int | N
 def _fields_at(model: type[BaseModel], loc: tuple) -> list[str] | None:
     """Field names of the (sub)model that owns ``loc[-1]``, for did-you-mean on unknown keys."""
     cur: Any = model
+    members: list = []
     for part in loc[:-1]:
         if isinstance(cur, type) and issubclass(cur, BaseModel) and isinstance(part, str):
             info = cur.model_fields.get(part)
             if info is None:
-                # A discriminated-union tag (e.g. 'cylinder'): try to find the member by tag.
-                return None
+                # A discriminated-union tag (e.g. 'cylinder'): the member whose tag it is.
+                tagged = [m for m in members if part in _tags(m)]
+                if not tagged:
+                    return None
+                cur, members = tagged[0], []
+                continue
+            members = _models_in(info.annotation)
             cur = _inner_model(info.annotation)
         else:
             continue
@@ -152,6 +158,22 @@ def _tuple_len(model: type[BaseModel], loc: tuple) -> int | None:
             if args and Ellipsis not in args:
                 return len(args)
     return None
+
+
+def _models_in(annotation: Any) -> list:
+    """Every pydantic model in an annotation (the members of a union, inside lists and Annotated)."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for arg in typing.get_args(annotation) for m in _models_in(arg)]
+
+
+def _tags(model: type[BaseModel]) -> set[str]:
+    """The literal values of a model's fields (its discriminator tags, e.g. shape 'cylinder')."""
+    out: set[str] = set()
+    for info in model.model_fields.values():
+        if typing.get_origin(info.annotation) is typing.Literal:
+            out.update(str(a) for a in typing.get_args(info.annotation))
+    return out
 
 
 def _inner_model(annotation: Any) -> Any:
