@@ -6,8 +6,7 @@ import sys
 from pathlib import Path
 
 from ..errors import TaskError
-from ..spec.loader import is_library, load_library, load_task
-from ..yamlpos import load
+from ..spec.loader import is_library, load_library, load_task, top_level_keys
 from .common import print_error
 
 
@@ -24,11 +23,8 @@ def is_scene(path: str | Path) -> bool:
 
     Any problem reading the file gives False: :func:`load_task` then reports it.
     """
-    try:
-        data = load(Path(path)).data
-    except TaskError:
-        return False
-    return isinstance(data, dict) and "scene" in data and "tree" not in data and "task" not in data
+    keys = top_level_keys(path)
+    return "scene" in keys and not keys & {"task", "tree"}
 
 
 def scene_summary(path: str) -> str:

@@ -653,13 +653,20 @@ def load_library(path: str | Path, registry: Registry | None = None) -> LibraryS
                        {n: d.signature() for n, d in lib.subtrees.items()}, tuple(lib.files))
 
 
+def top_level_keys(path: str | Path) -> set[str]:
+    """The top-level keys of a YAML file; empty when it cannot be read or is not a mapping (the
+    loaders report why)."""
+    try:
+        data = load(Path(path)).data
+    except TaskError:
+        return set()
+    return set(map(str, data)) if isinstance(data, dict) else set()
+
+
 def is_library(path: str | Path) -> bool:
     """True for a file meant for ``include:`` (``subtrees`` without ``task`` and ``tree``).
 
     Any problem reading the file gives False: :func:`load_task` then reports it.
     """
-    try:
-        data = load(Path(path)).data
-    except TaskError:
-        return False
-    return isinstance(data, dict) and "subtrees" in data and "task" not in data and "tree" not in data
+    keys = top_level_keys(path)
+    return "subtrees" in keys and not keys & {"task", "tree"}
