@@ -273,8 +273,9 @@ class SafetyMonitor:
         if held is not None and held not in self._object_bodies:
             held = None  # only a scene object can be held: a bar between both fingertips is a collision
         self.held_body = held
-        self._fit_impedance(plant, held)
-        force = self._external_force(plant, held)
+        load_kg = self._payload_kg(plant, held) if held is not None else 0.0
+        self._fit_impedance(plant, load_kg)
+        force = self._external_force(plant, held, load_kg)
         fn = math.sqrt(force.dot(force))  # np.linalg.norm(force), bit for bit
         self.external_force = force
         self.force_n = fn
@@ -337,7 +338,7 @@ class SafetyMonitor:
                 return float(m) if m is not None else float(o.mass_kg)
         return 0.0
 
-    def _fit_impedance(self, plant: "Plant", held: int | None) -> None:
+    def _fit_impedance(self, plant: "Plant", m: float) -> None:
         """Keep the impedance law's virtual mass at least LOAD_MASS_FACTOR x the held object's.
 
         The wrist reads a held object's inertia as force, and the yield it drives moves the object:
@@ -348,7 +349,6 @@ class SafetyMonitor:
         the 40 N limit to an e-stop at 60.7 N in 30 ms. With the law at twice the load's mass both
         die out (peak 40.1 N in that push, the arm yielding 19 cm along it). A cup or a mug (up to
         1 kg) leaves the preset's 2 kg as it is; the stiffness, and so the yield per newton, stays."""
-        m = self._payload_kg(plant, held) if held is not None else 0.0
         if m == self._load_mass_kg:
             return
         self._load_mass_kg = m
@@ -358,7 +358,7 @@ class SafetyMonitor:
         if mass != imp.m:
             imp.set_params(ImpedanceParams(mass, base.stiffness_npm, base.damping_ratio))
 
-    def _external_force(self, plant: "Plant", held: int | None) -> np.ndarray:
+    def _external_force(self, plant: "Plant", held: int | None, load_kg: float) -> np.ndarray:
         """External force on the hand (N, world frame, as a force on the robot): the wrist reading,
         tared, minus the part of the held object's weight that the hand carries.
 
@@ -367,7 +367,7 @@ class SafetyMonitor:
         push. The compensation goes through the same running median as the wrist signal."""
         carried = 0.0
         if held is not None:
-            weight = self._payload_kg(plant, held) * plant.spec.physics.gravity_mps2
+            weight = load_kg * plant.spec.physics.gravity_mps2
             carried = max(0.0, weight - self._support_force(plant, held))
         self._weights.append(carried)
         plant.wrist.payload_n = statistics.median(self._weights)  # np.median's value, 20x cheaper on 5 floats

@@ -501,29 +501,27 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
             errors.extend(exc.diagnostics)
     scene_override, scene_path, scene = scene, None, None
     scene_label = getattr(header, "scene", None)
+    scene_file = None  # the scene the references are checked against: --scene's, or the task's
     if isinstance(getattr(header, "scene", None), str):
         scene_path = (path.parent / header.scene).resolve()
         if not scene_path.is_file():
             errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})").diagnostics[0])
         elif scene_override is None:
-            from ..plant.scene import load_scene
-
-            try:
-                scene = load_scene(scene_path)
-            except TaskError as exc:
-                errors.extend(exc.diagnostics)
-    if scene_override is not None:  # the scene of --scene: what the references are checked against
-        from ..plant.scene import load_scene
-
+            scene_file = scene_path
+    if scene_override is not None:
         scene_label = str(scene_override)
         other = Path(scene_override)
         if not other.is_file():
             errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} (tried {other.resolve()})"))
         else:
-            try:
-                scene = load_scene(other)
-            except TaskError as exc:
-                errors.extend(exc.diagnostics)
+            scene_file = other
+    if scene_file is not None:
+        from ..plant.scene import load_scene
+
+        try:
+            scene = load_scene(scene_file)
+        except TaskError as exc:
+            errors.extend(exc.diagnostics)
 
     p = _Parser(registry, lib, errors)
     tree = None
