@@ -62,13 +62,13 @@ def _bb_markers(metadata: list, annotation: Any) -> Iterator[BB]:
                         yield meta
 
 
-#: A field holding ``"{key}"`` that the node reads.
 #: A world coordinate (m) of a target: within 3 m of the world origin, where the robot stands (a
 #: value beyond is almost surely in millimetres).
 WorldM = Annotated[float, Field(ge=-3.0, le=3.0)]
 #: An angle (rad), within one turn either way (a value beyond is almost surely in degrees).
 AngleRad = Annotated[float, Field(ge=-6.2832, le=6.2832)]
 
+#: A field holding ``"{key}"`` that the node reads.
 BBRead = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("read")]
 #: A field holding ``"{key}"`` that the node writes.
 BBWrite = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("write")]
