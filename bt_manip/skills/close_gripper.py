@@ -126,7 +126,10 @@ class CloseGripper(Skill):
                 self.feedback_message = (f"holding {self.plant.body_name(body)} [grip {grip:.1f}/{self.force_n:.1f} N, "
                                          f"width {width:.4f} m]")
                 return Status.SUCCESS if self.spec.hold_s <= 0 else Status.RUNNING
-            return self.fail("NO_CONTACT", f"fingers stalled at {width * 1000:.1f} mm without an object between them")
+            left, right = self.plant.finger_contacts()
+            on = [", ".join(sorted(self.plant.body_name(b) for b in side)) or "nothing" for side in (left, right)]
+            return self.fail("NO_CONTACT", f"fingers stalled at {width * 1000:.1f} mm without one object between "
+                             f"both (left finger on {on[0]}, right finger on {on[1]})")
         if self.active_now() - self.t0 > self.spec.timeout_s:
             return self.fail("TIMEOUT", f"still closing after {self.spec.timeout_s:.1f} s (width {width * 1000:.1f} mm)")
         return Status.RUNNING

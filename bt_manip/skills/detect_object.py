@@ -59,7 +59,7 @@ class DetectObject(Skill):
         from ..perception import detector  # noqa: F401
 
     def poll(self) -> Status:
-        from ..perception.detector import detect_all, inside
+        from ..perception.detector import MIN_PIXELS, detect_all, inside
 
         frame = self.plant.capture()
         found = detect_all(frame)
@@ -69,8 +69,10 @@ class DetectObject(Skill):
             cands = [e for e in found if e.name == s.target]
             what = f"'{s.target}'"
             if not cands:
-                seen = frame.instance_of(s.target) in set(frame.segmentation.ravel().tolist())
-                why = "too few pixels to fit" if seen else "not in view"
+                inst = frame.instance_of(s.target)
+                n_px = int((frame.segmentation == inst).sum()) if inst is not None else 0
+                why = (f"too few pixels to fit ({n_px} px; {MIN_PIXELS} with depth needed)" if n_px
+                       else "not in view")
                 return self.fail("NO_OBJECT", f"{what}: {why} (frame at t={frame.sim_time_s:.2f} s, "
                                  f"{len(found)} objects seen)")
         else:

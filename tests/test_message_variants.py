@@ -1,0 +1,195 @@
+"""The failure messages a skill gives for one reason in different situations, each on the real plant.
+
+test_skill_reasons covers each reason once; a reason often has several messages (a slip before or
+after the grip settled, a tracking failure in one phase or another). Each test here builds the
+physical cause of one message and asserts the reason, the message and what happened in the world,
+against a run that differs in one thing and succeeds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import py_trees
+
+from bt_manip.plant.geometry import top_down_quat
+from bt_manip.runner import run_task
+from bt_manip.skills.types import Grasp
+
+from .test_skill_reasons import BAR_PICK, PICK, _GraspAndWrist, reasons, scene, task, tilt_deg
+
+
+class _Fingers(_GraspAndWrist):
+    """_GraspAndWrist that also records, at the end, the opening, the finger motors' forces and the
+    names of the bodies each finger touches. With no grasp (None), the task picks its own."""
+
+    def on_start(self, run):
+        if self.grasp is None:
+            self.plant = run.plant
+        else:
+            super().on_start(run)
+
+    def on_end(self, run, report):
+        super().on_end(run, report)
+        pl = self.plant
+        self.width_m = pl.arm.gripper_width()
+        self.finger_forces_n = pl.arm.finger_forces()
+        self.left, self.right = ({pl.body_name(b) for b in side} for side in pl.finger_contacts())
+
+
+class _LastFrame:
+    """Observer: at the end, the pixels of ``name`` in the last camera frame and the estimate in ``key``."""
+
+    def __init__(self, name: str, key: str):
+        self.name, self.key = name, key
+
+    def on_start(self, run):
+        self.plant, self.ns = run.plant, run.ctx.namespace
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        f = self.plant.last_frame
+        self.pixels = int((f.segmentation == f.instance_of(self.name)).sum())
+        bb = py_trees.blackboard.Blackboard
+        self.estimate = bb.get(f"{self.ns}/{self.key}") if bb.exists(f"{self.ns}/{self.key}") else None
+
+
+# -- detect_object ------------------------------------------------------------------------------------
+def test_detect_object_too_few_pixels_for_a_small_peg_at_a_low_resolution(write_task):
+    """A peg 12 mm across and 12 mm tall, 1 m from the camera: at 320 x 240 a pixel there is ~3 mm,
+    and the peg covers a handful of pixels, fewer than the fit needs. The same peg seen at
+    1280 x 960 covers enough of them and is found where it stands."""
+    peg = ("{name: peg, category: cylinder, shape: cylinder, radius_m: 0.006, height_m: 0.012, mass_kg: 0.01, "
+           "position_m: [0.5, 0.0]}")
+    runs = {}
+    for w, h in ((320, 240), (1280, 960)):
+        watch = _LastFrame("peg", "p")
+        s = scene(write_task, peg, extra=f"camera: {{width_px: {w}, height_px: {h}}}\n")
+        runs[w] = (run_task(task(write_task, s, '- detect_object: {target: peg, output: "{p}"}\n'),
+                            observers=[watch]), watch)
+    r, watch = runs[320]
+    assert r["exit_code"] == 1 and reasons(r) == [("detect_object", "NO_OBJECT")], r["failure"]
+    m = r["failure"]["message"]
+    # Seen (so not "not in view"), but with fewer pixels than the fit's 30.
+    assert 0 < watch.pixels < 30 and watch.estimate is None
+    assert m.startswith(f"'peg': too few pixels to fit ({watch.pixels} px; 30 with depth needed) (frame at t="), m
+    r, watch = runs[1280]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.pixels > 100 and watch.estimate.n_points >= 30
+    assert np.linalg.norm(np.subtract(watch.estimate.position_m[:2], [0.5, 0.0])) < 0.003
+
+
+# -- close_gripper ------------------------------------------------------------------------------------
+BOX = "{name: %s, category: box, shape: box, size_m: [%s, 0.05, 0.1], mass_kg: %s, position_m: [%s, 0.0]}"
+
+
+def test_close_gripper_stalled_on_two_boxes_side_by_side(write_task):
+    """Two 30 mm boxes standing side by side, touching, gripped as one across both: each finger
+    closes on a different box, the pair is squeezed together and the fingers stall at 60 mm with no
+    one object between both (NO_CONTACT). One 60 mm box in their place is held and lifted."""
+    # Fingers closing along world x, over the seam between the boxes (x = 0.45).
+    grasp = Grasp((0.45, 0.0, 0.695), tuple(top_down_quat(0.0)), 0.06, (0, 0, -1.0), 1.0, "top", "box_a")
+    steps = """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.05}
+        """
+    runs = {}
+    for label, objs in (("pair", (BOX % ("box_a", 0.03, 0.2, 0.435), BOX % ("box_b", 0.03, 0.2, 0.465))),
+                        ("one", (BOX % ("box_a", 0.06, 0.4, 0.45),))):
+        watch = _Fingers(grasp)
+        t = task(write_task, scene(write_task, *objs), steps, extra="blackboard: {grasp: null}\n")
+        runs[label] = (run_task(t, observers=[watch]), watch)
+    r, watch = runs["pair"]
+    assert r["exit_code"] == 1 and reasons(r) == [("close_gripper", "NO_CONTACT")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[1].close_gripper"
+    m = r["failure"]["message"]
+    assert m.startswith("fingers stalled at ") and m.endswith(
+        " mm without one object between both (left finger on box_b, right finger on box_a)"), m
+    width_mm = float(m.split("stalled at ")[1].split(" mm")[0])
+    assert abs(width_mm - 60.0) < 1.5 and abs(watch.width_m * 1000 - width_mm) < 0.2
+    # Squeezed with the full 20 N, each finger on its own box; both still stand where they stood.
+    assert watch.left == {"box_b"} and watch.right == {"box_a"}
+    assert min(watch.finger_forces_n) > 19.5
+    for name in ("box_a", "box_b"):
+        o = r["objects"][name]
+        assert np.linalg.norm(np.subtract(o["position_m"], o["initial_position_m"])) < 0.002
+    assert not r["safety"]["estop"] and r["safety"]["events"] == []
+    r, watch = runs["one"]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    o = r["objects"]["box_a"]
+    assert abs(o["position_m"][2] - o["initial_position_m"][2] - 0.05) < 0.003
+
+
+def test_close_gripper_slipped_after_the_grip_settled_when_regripped_too_lightly(write_task):
+    """A 0.5 kg cup (friction 1) is picked with 20 N and lifted 10 cm; then the gripper is closed
+    again with 2.3 N: the two pads' friction (2 x 2.3 N) is just under the cup's 4.9 N weight. The
+    cup barely moves while the grip settles, then slides down out of the fingers, within the
+    second's hold. Re-gripped with 3 N (6 N of friction), the cup stays in the fingers."""
+    cup = ("{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.5, "
+           "position_m: [0.5, 0.0]}")
+    runs = {}
+    for force in (2.3, 3.0):
+        watch = _Fingers(None)
+        r = run_task(task(write_task, scene(write_task, cup), PICK, f"""\
+            - close_gripper: {{max_force_n: 20}}
+            - lift:          {{height_m: 0.1}}
+            - close_gripper: {{max_force_n: {force}, hold_s: 1.0}}
+            """), observers=[watch])
+        runs[force] = (r, watch)
+    r, watch = runs[2.3]
+    assert r["exit_code"] == 1 and reasons(r) == [("close_gripper", "SLIPPED")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[5].close_gripper"
+    m = r["failure"]["message"]
+    assert m.startswith("cup left the fingers ") and " s after the grip settled (width " in m, m
+    after_s = float(m.split("left the fingers ")[1].split(" s")[0])
+    w0, w1 = (float(v) for v in m.split("(width ")[1].rstrip(" mm)").split(" -> "))
+    assert 0.0 < after_s < 1.0  # within the hold
+    assert abs(w0 - 71.5) < 1.0 and w0 - w1 > 2.0  # settled on the cup, then closing on air
+    assert watch.left == watch.right == set()
+    cup_z = r["objects"]["cup"]["position_m"][2] - r["objects"]["cup"]["initial_position_m"][2]
+    assert cup_z < 0.1 - 0.03  # below where it was held: it slid out and is falling
+    r, watch = runs[3.0]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.left == watch.right == {"cup"} and abs(watch.width_m - 0.0715) < 0.001
+    cup_z = r["objects"]["cup"]["position_m"][2] - r["objects"]["cup"]["initial_position_m"][2]
+    assert abs(cup_z - 0.1) < 0.002
+
+
+# -- move_home ----------------------------------------------------------------------------------------
+def test_move_home_tracking_while_rising_with_an_off_centre_load(write_task):
+    """The 8 kg bar of test_skill_reasons' lift test (20 x 4 x 10 cm, along x), gripped 7 cm from its
+    centre with the offset along the lever of panda_joint6: move_home first rises straight up to
+    its safe height, at 3 cm/s, and the wrist, past its 12 Nm, sags; the TCP ends centimetres short
+    of the rise (its tolerance: 1 cm), with no force event. Gripped at its centre, the bar rises
+    and goes home."""
+    from bt_manip.plant.panda import MAX_TORQUE_NM, Q_HOME
+
+    bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
+           "position_m: [%s, 0.0]}")
+    grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(-math.pi / 2)), 0.04, (0, 0, -1.0), 1.0, "top", "bar",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+    runs = {}
+    for label, x in (("off centre", 0.40), ("centred", 0.33)):
+        watch = _GraspAndWrist(grasp)
+        t = task(write_task, scene(write_task, bar % x), BAR_PICK, "- move_home: {speed_mps: 0.03, safe_height_m: 0.17}\n",
+                 extra="blackboard: {grasp: null}\n")
+        runs[label] = (run_task(t, observers=[watch]), watch)
+    r, watch = runs["off centre"]
+    assert r["exit_code"] == 1 and reasons(r) == [("move_home", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[2].move_home"
+    m = r["failure"]["message"]
+    assert m.startswith("rising: TCP did not reach the goal (error ") and m.endswith(" mm)"), m
+    assert float(m.split("(error ")[1].split(" mm")[0]) > 20.0  # twice the rise's tolerance
+    assert abs(watch.wrist_torque_nm) > MAX_TORQUE_NM[5] - 0.1  # the wrist at its torque limit
+    b = r["objects"]["bar"]  # held, raised, tilted with the sagging hand
+    assert b["position_m"][2] - b["initial_position_m"][2] > 0.05 and tilt_deg(b) > 2
+    assert not r["safety"]["estop"] and r["safety"]["events"] == [] and r["safety"]["peak_force_n"] < 40
+    r, watch = runs["centred"]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert float(np.max(np.abs(watch.q - np.array(Q_HOME)))) < 0.01
+    b = r["objects"]["bar"]
+    assert b["position_m"][2] - b["initial_position_m"][2] > 0.2 and tilt_deg(b) < 1
