@@ -13,6 +13,11 @@ on the plant's client, recorded step by step) is sent again to a fresh plant of 
 with ``stepSimulation`` between them as the run did, and nothing else. The replay is checked to end
 with every object where the run left it (the same physics, bit for bit); its time is the cost of
 the episode's physics alone.
+
+A floor: the replay's time plus the render time of the camera frames the run took (pybullet's
+renderer, measured inside the run) is what a tick loop would cost with no code of its own at all:
+no tree, no IK, no safety monitor, no point fit, no grasp planning. ``floor/raw`` is the best
+``loop/raw`` any controller could reach on this scene and camera.
 """
 
 from __future__ import annotations
@@ -56,6 +61,8 @@ class CommandRecorder:
         self._orig: dict = {}
 
     def on_start(self, run) -> None:
+        self.render_ms: list[float] = []
+        run.plant.frame_hooks.append(lambda frame: self.render_ms.append(frame.render_ms))
         client, events = run.plant.client, self.events
         for name in self.NAMES:
             fn = getattr(p, name)
@@ -167,7 +174,7 @@ def main() -> int:
     dt = scene.spec.physics.time_step_s
     print(f"== (b) real-time factor: {spec.task} vs raw pybullet stepping of the same scene ==")
     print(f"machine: {machine()}")
-    rows, ratios, ratios_all, ratios_replay, same = [], [], [], [], True
+    rows, ratios, ratios_all, ratios_replay, floors, same = [], [], [], [], [], True
     for seed in range(args.seeds):
         # Twice each, the faster kept: the machine is shared, and a slow outlier says nothing.
         best = None
@@ -187,6 +194,8 @@ def main() -> int:
         replay_wall = min(w for w, _ in replays)
         drift = max(math.dist(rec.final[n], pos) for _, final in replays for n, pos in final.items())
         same = same and drift == 0.0
+        floor_wall = replay_wall + sum(rec.render_ms) / 1000.0
+        floors.append(raw_wall / floor_wall)
         rtf_loop, rtf_call, rtf_raw = sim / rep["wall_time_s"], sim / call_wall, sim / raw_wall
         ratios.append(rtf_loop / rtf_raw)
         ratios_all.append(rtf_call / rtf_raw)
@@ -194,16 +203,20 @@ def main() -> int:
         rows.append([seed, "ok" if rep["success"] else rep["failure"]["reason"], f"{sim:.2f}", steps,
                      f"{rtf_loop:.1f}x", f"{rtf_call:.1f}x", f"{rtf_raw:.1f}x", f"{ratios[-1]:.2f}x",
                      f"{sim / replay_wall:.1f}x", f"{ratios_replay[-1]:.2f}x",
+                     f"{len(rec.render_ms)}x{statistics.mean(rec.render_ms):.0f}" if rec.render_ms else "-",
+                     f"{floors[-1]:.2f}x",
                      f"{1e6 * rep['wall_time_s'] / steps:.0f}", f"{1e6 * raw_wall / steps:.0f}",
                      f"{1e6 * replay_wall / steps:.0f}"])
     print(table(["seed", "result", "sim s", "steps", "RTF loop", "RTF call", "RTF raw", "loop/raw",
-                 "RTF replay", "loop/replay", "us/step loop", "us/step raw", "us/step replay"], rows))
+                 "RTF replay", "loop/replay", "frames x ms", "floor/raw", "us/step loop", "us/step raw", "us/step replay"], rows))
     med, med_all = statistics.median(ratios), statistics.median(ratios_all)
     med_replay = statistics.median(ratios_replay)
     print(f"median loop/raw {med:.2f}x, whole call/raw {med_all:.2f}x (target >= {TARGET}x): "
           f"{verdict(med >= TARGET)}")
     print(f"median loop/replay {med_replay:.2f}x (the episode's own physics as the baseline; every replay "
           f"ended with the objects where the run left them: {same})")
+    print(f"median floor/raw {statistics.median(floors):.2f}x: the episode's physics (replayed) and its camera "
+          f"frames alone, with no tree, controller, monitor or perception code; no loop can do better")
     print(breakdown(spec, 0))
     return 0
 
