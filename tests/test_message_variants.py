@@ -17,7 +17,7 @@ from bt_manip.plant.geometry import top_down_quat
 from bt_manip.runner import run_task
 from bt_manip.skills.types import Grasp
 
-from .test_skill_reasons import BAR_PICK, PICK, _GraspAndWrist, reasons, scene, task, tilt_deg
+from .test_skill_reasons import BAR_PICK, CUP, PICK, _GraspAndWrist, reasons, scene, task, tilt_deg
 
 
 class _Fingers(_GraspAndWrist):
@@ -193,3 +193,107 @@ def test_move_home_tracking_while_rising_with_an_off_centre_load(write_task):
     assert float(np.max(np.abs(watch.q - np.array(Q_HOME)))) < 0.01
     b = r["objects"]["bar"]
     assert b["position_m"][2] - b["initial_position_m"][2] > 0.2 and tilt_deg(b) < 1
+
+
+# -- handover -----------------------------------------------------------------------------------------
+PARTNER = """\
+handover_partner:
+  rest_position_m: %s
+  pull_direction: %s
+  reach_radius_m: 2.0
+  reach_speed_mps: %s
+  delay_s: 0.3
+  pull_force_n: 16
+  ramp_s: 0.2
+"""
+
+
+class _Handover:
+    """Observer: at the end, the TCP, the arm's last commanded pose (and whether the arm can reach
+    it), which fingers touch ``obj`` and the handover partner's state."""
+
+    def __init__(self, obj: str):
+        self.obj = obj
+
+    def on_start(self, run):
+        self.plant = run.plant
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        pl = self.plant
+        arm = pl.arm
+        self.tcp = arm.tcp_pose()[0]
+        self.cmd = arm.cmd_pos.copy()
+        self.cmd_reachable = arm.reachable(arm.cmd_pos, arm.cmd_orn)[0]
+        body = pl.objects[self.obj].body
+        self.touching = tuple(body in side for side in pl.finger_contacts())
+        self.partner = pl.partner.report()
+
+
+def test_handover_slipped_on_the_way_when_the_cup_catches_on_an_unseen_rail(write_task):
+    """Offered 40 cm along -y, the cup is carried across 3 cm above the handover height: its bottom
+    2 cm below the top of an 8 cm rail the camera does not know of. The rail holds the cup back; it
+    turns about the finger contacts and is pulled out of the grip, below the force limit. Without
+    the rail the cup gets there and the person takes it."""
+    steps = """\
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.03}
+        - handover:      {grasp: "{grasp}", position_m: [0.5, -0.3, 0.655], pull_direction: [0, -1, 0], timeout_s: 3}
+        """
+    partner = PARTNER % ("[0.5, -1.0, 0.9]", "[0.0, -1.0, 0.0]", 0.5)
+    rail = "obstacles: [{name: rail, center_m: [0.5, -0.1, 0.665], size_m: [0.3, 0.02, 0.08]}]\n"
+    runs = {}
+    for label, extra in (("rail", partner + rail), ("clear", partner)):
+        watch = _Handover("cup")
+        r = run_task(task(write_task, scene(write_task, CUP % (0.5, 0.1), extra=extra), PICK, steps), observers=[watch])
+        runs[label] = (r, watch)
+    r, watch = runs["rail"]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "SLIPPED")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[5].handover"
+    assert r["failure"]["message"] == "cup left the fingers on the way"
+    # Left behind against the rail's near side (y -0.09), tipped onto it; the person never reached.
+    cup = r["objects"]["cup"]
+    assert -0.09 < cup["position_m"][1] < -0.09 + 0.05 and tilt_deg(cup) > 10
+    assert watch.touching == (False, False) and watch.partner["state"] == "rest"
+    assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 50  # felt, but under the limit
+    r, watch = runs["clear"]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.partner["caught"] and r["objects"]["cup"]["position_m"][1] < -0.8
+
+
+def test_handover_tracking_while_backing_off_out_of_reach(write_task):
+    """The person stands beside the robot's base and pulls the offered cup towards themselves,
+    diagonally back towards the robot's side. The robot lets go and backs off away from the
+    person: with retreat_m 0.4 that is outward, to 0.88 m from the base, past what the arm reaches
+    with the hand pointing down; the TCP stops short and the back-off fails (TRACKING). Backing off
+    0.1 m, it gets there."""
+    steps = """\
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.05}
+        - handover:      {grasp: "{grasp}", position_m: [0.6, -0.3, 0.7], pull_direction: [-0.7071, -0.7071, 0],
+                          timeout_s: 3, retreat_m: %s}
+        """
+    partner = PARTNER % ("[-0.6, -1.5, 0.9]", "[-0.7071, -0.7071, 0.0]", 2.0)
+    runs = {}
+    for retreat in (0.4, 0.1):
+        watch = _Handover("cup")
+        s = scene(write_task, CUP % (0.55, -0.2), extra=partner)
+        runs[retreat] = (run_task(task(write_task, s, PICK, steps % retreat), observers=[watch]), watch)
+    r, watch = runs[0.4]
+    assert r["exit_code"] == 1 and reasons(r) == [("handover", "TRACKING")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[5].handover"
+    assert r["failure"]["message"] == "could not back off after the handover"
+    # The handover itself worked: released on the pull, the person has the cup.
+    assert watch.partner["caught"] and watch.partner["t_release_s"] is not None
+    assert watch.touching == (False, False)
+    # The back-off's goal, 0.4 m from the handover pose away from the person and 3 cm up, is out of
+    # reach; the TCP ended centimetres short of it.
+    assert not watch.cmd_reachable and np.linalg.norm(watch.cmd[:2]) > 0.85
+    assert np.linalg.norm(watch.tcp - watch.cmd) > 0.03
+    assert not r["safety"]["estop"]
+    r, watch = runs[0.1]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.partner["caught"] and watch.cmd_reachable
+    assert np.linalg.norm(watch.tcp - watch.cmd) < 0.002
