@@ -297,3 +297,62 @@ def test_handover_tracking_while_backing_off_out_of_reach(write_task):
     assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
     assert watch.partner["caught"] and watch.cmd_reachable
     assert np.linalg.norm(watch.tcp - watch.cmd) < 0.002
+
+
+# -- place --------------------------------------------------------------------------------------------
+class _FingerPoints(_Fingers):
+    """_Fingers that also records the contact points of each finger with ``obj``: (finger link,
+    distance m, normal force N)."""
+
+    def __init__(self, grasp, obj: str):
+        super().__init__(grasp)
+        self.obj = obj
+
+    def on_end(self, run, report):
+        import pybullet as p
+
+        super().on_end(run, report)
+        pl = self.plant
+        self.points = [(pt[3], pt[8], pt[9]) for pt in p.getContactPoints(
+            bodyA=pl.robot, bodyB=pl.objects[self.obj].body, physicsClientId=pl.client)]
+
+
+def test_place_timeout_when_the_open_fingers_cannot_clear_a_box_as_wide_as_the_stroke(write_task):
+    """A 77 mm box (the widest whose top the open fingers clear on the way down), set down on the
+    table and released: the fingers open to their full 80 mm stroke, and the pads stay within
+    half a millimetre of its sides (the safety monitor's touch distance), pressing on nothing.
+    place cannot tell that it has let go and gives up after 2 s. A 70 mm box is set down and left."""
+    steps = """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.05}
+        - place:         {grasp: "{grasp}"}
+        """
+    runs = {}
+    for width in (0.077, 0.07):
+        box = ("{name: box, category: box, shape: box, size_m: [0.05, %s, 0.1], mass_kg: 0.2, "
+               "position_m: [0.5, 0.0]}") % width
+        # Fingers closing along world y, across the box's width.
+        grasp = Grasp((0.5, 0.0, 0.695), tuple(top_down_quat(math.pi / 2)), width, (0, 0, -1.0), 1.0, "top", "box",
+                      meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+        watch = _FingerPoints(grasp, "box")
+        t = task(write_task, scene(write_task, box), steps, extra="blackboard: {grasp: null}\n")
+        runs[width] = (run_task(t, observers=[watch]), watch)
+    r, watch = runs[0.077]
+    assert r["exit_code"] == 1 and reasons(r) == [("place", "TIMEOUT")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].place"
+    m = r["failure"]["message"]
+    assert m.startswith("the fingers still touch the object after opening (") and m.endswith(" mm)"), m
+    assert float(m.split("(")[1].split(" mm")[0]) > 79.5 and watch.width_m > 0.0795  # fully open
+    assert watch.left == watch.right == {"box"}
+    # Every finger point within the touch distance of the box, none pushing.
+    assert {link for link, _, _ in watch.points} == {9, 10}
+    assert all(0.0 < d < 0.0005 and f == 0.0 for _, d, f in watch.points), watch.points
+    b = r["objects"]["box"]  # set down upright where it was picked up
+    assert abs(b["position_m"][2] - b["initial_position_m"][2]) < 0.002 and tilt_deg(b) < 1
+    assert not r["safety"]["estop"]
+    r, watch = runs[0.07]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.left == watch.right == set() and watch.points == []
+    b = r["objects"]["box"]
+    assert abs(b["position_m"][2] - b["initial_position_m"][2]) < 0.002 and tilt_deg(b) < 1
