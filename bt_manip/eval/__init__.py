@@ -119,9 +119,11 @@ def evaluate(
     spec = load_task(task_path)  # TaskError on bad input: nothing has started yet
     loaded_scene = resolve_scene(spec, scene)
     if backend == "ray":
-        from .ray_backend import import_ray
+        from .ray_backend import check_reachable, import_ray
 
         import_ray()
+        if address is not None:
+            check_reachable(address)  # before the progress bar, and not minutes of ray's retries
     n_workers = workers if workers is not None else (None if backend == "ray" else default_workers())
     if n_workers is not None:
         n_workers = min(n_workers, episodes)

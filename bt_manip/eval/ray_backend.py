@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import os
+import socket
 from collections import deque
 from typing import Callable, Iterable
 
@@ -27,6 +28,29 @@ def import_ray():
     except ImportError as exc:
         raise TaskError.at(None, "--backend", f"{INSTALL_HINT} ({exc})") from None
     return ray
+
+
+def check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A TaskError (exit 2) unless something accepts a TCP connection at ``address``'s host:port.
+
+    ``ray.init`` given the address of a head node that is not running retries for minutes before it
+    gives up (measured with ray 2.61: over 5 minutes), so the address is tried first, once, with a
+    short timeout. ``auto`` (the address file of a cluster on this machine) is left to ray, which
+    says at once when there is none.
+    """
+    if address == "auto":
+        return
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise TaskError.at(None, "--address", f"{address!r} is not a ray address; give host:port (the head's GCS "
+                                              f"port, 6379 by default), ray://host:10001 or auto")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise TaskError.at(None, "--address", f"could not reach ray cluster at {address}: nothing accepts a "
+                                              f"connection at {host}:{port} ({exc}); is its head node running "
+                                              f"(ray start --head)?") from None
 
 
 def _ray_episode(job: EpisodeJob, episode) -> dict:
@@ -51,6 +75,8 @@ def run_ray(
         kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
         if address is None:
             kwargs["num_cpus"] = workers
+        else:
+            check_reachable(address)
         try:
             ray.init(address=address, **kwargs)
         except Exception as exc:  # a wrong address, an unreachable cluster
