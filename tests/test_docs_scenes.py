@@ -227,3 +227,55 @@ def test_validate_reports_a_bad_scene_at_its_positions(tmp_path):
     assert r.stderr.splitlines()[0] == (
         f"error: {f}:4:20: objects[0].region.x_m: object 'cup' (footprint radius 0.035 m) placed in "
         "[0.45, 1.3] would overhang the table, whose top spans [-0.250, 1.250]")
+
+
+def test_range_errors_point_at_their_field_and_all_are_reported(write_task):
+    """Range checks that need only their own field report that field's line:col, and every bad
+    field of one object is reported (not only the first)."""
+    p = write_task("""\
+        scene: bad
+        objects:
+          - name: cup
+            shape: cylinder
+            radius_m: 0.035
+            height_m: 0.1
+            mass_kg: [0.3, 0.1]
+            friction: 7
+            position_m: [0.5, 0.0]
+          - name: box
+            shape: box
+            size_m: [0.05, 0.05, 0.9]
+            mass_kg: -1
+            yaw_rad: [1, 0]
+            position_m: [0.5, 0.2]
+        obstacles:
+          - {name: wall, size_m: [0.1, 0, 0.2], center_m: [0.4, 0.3, 0.7]}
+        handover_partner:
+          rest_position_m: [0.5, 0.6, 0.9]
+          pull_direction: [0, 0, 0]
+          pull_force_n: [20, 8]
+        humans:
+          - name: ann
+            start_m: [1.5, 0.0]
+            path:
+              - {wait_s: -1}
+              - {reach: tcp, hold_s: [2, 1]}
+        """, "bad.yaml")
+    with pytest.raises(TaskError) as ei:
+        load_scene(p)
+    msgs = [str(d) for d in ei.value.diagnostics]
+    expected = [
+        f"{p}:7:14: objects[0].mass_kg: low 0.3 is above high 0.1",
+        f"{p}:8:15: objects[0].friction: must be in (0.0, 5.0] (got 7.0)",
+        f"{p}:12:13: objects[1].size_m: every extent must be in (0.005, 0.6] m (got [0.05, 0.05, 0.9])",
+        f"{p}:13:14: objects[1].mass_kg: must be in (0.0, 20.0] (got -1.0)",
+        f"{p}:14:14: objects[1].yaw_rad: low 1.0 is above high 0.0",
+        f"{p}:17:26: obstacles[0].size_m: every size must be > 0 (got [0.1, 0.0, 0.2])",
+        f"{p}:20:19: handover_partner.pull_direction: must not be the zero vector",
+        f"{p}:21:17: handover_partner.pull_force_n: low 20.0 is above high 8.0",
+        f"{p}:26:18: humans[0].path[0].wait_s: must be >= 0 (got -1.0)",
+        f"{p}:27:30: humans[0].path[1].hold_s: range [2.0, 1.0] must have 0 <= low <= high",
+    ]
+    for e in expected:
+        assert any(m.startswith(e) for m in msgs), (e, msgs)
+    assert len(msgs) == len(expected), msgs

@@ -175,7 +175,7 @@ def test_scene_errors_have_positions(write_task):
         load_scene(p)
     msgs = [str(d) for d in ei.value.diagnostics]
     assert f"{p}:2:9: camera: give either 'vertical_fov_deg' or 'intrinsics', not both" in msgs
-    assert any(m.startswith(f"{p}:4:5: objects[0]: mass_kg: low 0.3 is above high 0.1") for m in msgs), msgs
+    assert any(m.startswith(f"{p}:4:75: objects[0].mass_kg: low 0.3 is above high 0.1") for m in msgs), msgs
     with pytest.raises(TaskError) as ei:
         load_scene(write_task("""\
             scene: bad2

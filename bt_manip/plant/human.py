@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pybullet as p
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..spec.base import Spec
 from .panda import HAND_LINK
@@ -70,13 +70,17 @@ class PathStep(Spec):
         if len(given) != 1:
             raise ValueError("a path step needs exactly one of wait_s, walk_to_m, reach, push "
                              f"(got {', '.join(given) or 'none'})")
-        for name in ("wait_s", "hold_s"):
-            v = getattr(self, name)
-            if isinstance(v, tuple) and not 0 <= v[0] <= v[1]:
-                raise ValueError(f"{name}: range [{v[0]}, {v[1]}] must have 0 <= low <= high")
-            if isinstance(v, (int, float)) and v < 0:
-                raise ValueError(f"{name} must be >= 0 (got {v})")
         return self
+
+    @field_validator("wait_s", "hold_s")
+    @classmethod
+    def _durations(cls, v):
+        # A field validator: the error points at the field's own line:col.
+        if isinstance(v, tuple) and not 0 <= v[0] <= v[1]:
+            raise ValueError(f"range [{v[0]}, {v[1]}] must have 0 <= low <= high")
+        if isinstance(v, (int, float)) and v < 0:
+            raise ValueError(f"must be >= 0 (got {v})")
+        return v
 
     @property
     def action(self) -> str:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import pybullet as p
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator
 
 from ..spec.base import Spec
 
@@ -30,11 +30,12 @@ class ObstacleSpec(Spec):
     color_rgba: tuple[float, float, float, float] = Field((0.45, 0.45, 0.45, 1.0), description="Colour "
                                                           "(red, green, blue, alpha), each 0-1.")
 
-    @model_validator(mode="after")
-    def _positive(self) -> "ObstacleSpec":
-        if min(self.size_m) <= 0:
-            raise ValueError(f"obstacle '{self.name}': every size must be > 0 (got {list(self.size_m)})")
-        return self
+    @field_validator("size_m")
+    @classmethod
+    def _positive(cls, v: Vec3) -> Vec3:
+        if min(v) <= 0:
+            raise ValueError(f"every size must be > 0 (got {list(v)})")
+        return v
 
 
 def add_obstacles(plant: "Plant") -> dict[int, str]:

@@ -16,7 +16,7 @@ import math
 from pathlib import Path
 from typing import Annotated, ClassVar, Literal, Union
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..errors import Diagnostic, TaskError
 from ..spec.base import Spec
@@ -44,18 +44,36 @@ CATEGORY_MODELS: dict[str, str] = {
 Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
 
 
-def _check_range(r: Range | None, what: str) -> None:
+def _check_range(r: Range | None) -> None:
     if r is not None and r[0] > r[1]:
-        raise ValueError(f"{what}: low {r[0]} is above high {r[1]}")
+        raise ValueError(f"low {r[0]} is above high {r[1]}")
 
 
-def _check_value(v: float | Range, what: str, low: float, high: float) -> None:
+def _check_value(v: float | Range, low: float, high: float) -> None:
     vals = v if isinstance(v, tuple) else (v,)
     if isinstance(v, tuple):
-        _check_range(v, what)
+        _check_range(v)
     for x in vals:
         if not (low < x <= high):
-            raise ValueError(f"{what} must be in ({low}, {high}] (got {x})")
+            raise ValueError(f"must be in ({low}, {high}] (got {x})")
+
+
+def _in(low: float, high: float):
+    """A field validator: a number or a [low, high] range, each value in (low, high]. As a field
+    validator (not a model one) its error points at the field's own line:col, and the other
+    fields of the same object are still checked."""
+    def check(cls, v):
+        if v is not None:
+            _check_value(v, low, high)
+        return v
+    return classmethod(check)
+
+
+def _ordered(cls, v):
+    """A field validator: a [low, high] range with low <= high."""
+    if isinstance(v, tuple):
+        _check_range(v)
+    return v
 
 
 class Region(Spec):
@@ -64,11 +82,7 @@ class Region(Spec):
     x_m: Range = Field(..., description="[low, high] x range (m).")
     y_m: Range = Field(..., description="[low, high] y range (m).")
 
-    @model_validator(mode="after")
-    def _ordered(self) -> "Region":
-        _check_range(self.x_m, "x_m")
-        _check_range(self.y_m, "y_m")
-        return self
+    _x_y_ordered = field_validator("x_m", "y_m")(classmethod(_ordered))
 
 
 class ObjectBase(Spec):
@@ -89,10 +103,10 @@ class ObjectBase(Spec):
     def _placement(self) -> "ObjectBase":
         if (self.region is None) == (self.position_m is None):
             raise ValueError(f"object '{self.name}': give exactly one of 'region' or 'position_m'")
-        if isinstance(self.yaw_rad, tuple):
-            _check_range(self.yaw_rad, "yaw_rad")
-        _check_value(self.friction, "friction", 0.0, 5.0)
         return self
+
+    _yaw_ordered = field_validator("yaw_rad")(classmethod(_ordered))
+    _friction = field_validator("friction")(_in(0.0, 5.0))
 
     def footprint_radius_m(self) -> float:  # pragma: no cover - every shape overrides it
         raise NotImplementedError
@@ -114,10 +128,7 @@ class CylinderObject(ObjectBase):
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
     default_category: ClassVar[str] = "cylinder"
 
-    @model_validator(mode="after")
-    def _mass(self) -> "CylinderObject":
-        _check_value(self.mass_kg, "mass_kg", 0.0, 20.0)
-        return self
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
 
     def footprint_radius_m(self) -> float:
         return self.radius_m
@@ -131,12 +142,14 @@ class BoxObject(ObjectBase):
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
     default_category: ClassVar[str] = "box"
 
-    @model_validator(mode="after")
-    def _size(self) -> "BoxObject":
-        if any(not (0.005 < s <= 0.6) for s in self.size_m):
-            raise ValueError(f"size_m: every extent must be in (0.005, 0.6] m (got {list(self.size_m)})")
-        _check_value(self.mass_kg, "mass_kg", 0.0, 20.0)
-        return self
+    @field_validator("size_m")
+    @classmethod
+    def _size(cls, v: Vec3) -> Vec3:
+        if any(not (0.005 < s <= 0.6) for s in v):
+            raise ValueError(f"every extent must be in (0.005, 0.6] m (got {list(v)})")
+        return v
+
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
 
     def footprint_radius_m(self) -> float:
         return 0.5 * (self.size_m[0] ** 2 + self.size_m[1] ** 2) ** 0.5
@@ -153,11 +166,7 @@ class UrdfObject(ObjectBase):
     mass_kg: float | Range | None = Field(None, description="Override the URDF mass (kg).")
     fixed: bool = Field(False, description="Fixed to the world (a tray, a shelf).")
 
-    @model_validator(mode="after")
-    def _mass(self) -> "UrdfObject":
-        if self.mass_kg is not None:
-            _check_value(self.mass_kg, "mass_kg", 0.0, 20.0)
-        return self
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
 
     def footprint_radius_m(self) -> float:
         return self.footprint_m
@@ -259,14 +268,16 @@ class HandoverPartnerSpec(Spec):
     behaviour: Literal["take", "push", "idle"] = Field("take", description="take (pull), push, or idle.")
     size_m: Vec3 = Field((0.09, 0.05, 0.025), description="Extent of the hand box (m).")
 
-    @model_validator(mode="after")
-    def _ranges(self) -> "HandoverPartnerSpec":
-        if sum(c * c for c in self.pull_direction) < 1e-9:
-            raise ValueError("pull_direction must not be the zero vector")
-        _check_value(self.delay_s, "delay_s", -1e-9, 30.0)
-        _check_value(self.pull_force_n, "pull_force_n", 0.0, 100.0)
-        _check_value(self.ramp_s, "ramp_s", 0.0, 10.0)
-        return self
+    @field_validator("pull_direction")
+    @classmethod
+    def _nonzero(cls, v: Vec3) -> Vec3:
+        if sum(c * c for c in v) < 1e-9:
+            raise ValueError("must not be the zero vector")
+        return v
+
+    _delay = field_validator("delay_s")(_in(-1e-9, 30.0))
+    _pull = field_validator("pull_force_n")(_in(0.0, 100.0))
+    _ramp = field_validator("ramp_s")(_in(0.0, 10.0))
 
 
 class SceneSpec(Spec):
