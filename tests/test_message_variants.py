@@ -159,6 +159,47 @@ def test_close_gripper_slipped_after_the_grip_settled_when_regripped_too_lightly
     assert abs(cup_z - 0.1) < 0.002
 
 
+
+def test_close_gripper_slipped_squeezing_out_when_a_ball_is_regripped_too_lightly(write_task):
+    """A 0.5 kg ball (pybullet_data's sphere_small, 60 mm), picked at its equator with 3 N and lifted
+    10 cm, is gripped again with 2.3 N: the pads' friction is just under its weight. It barely moves
+    while the grip settles, then slides down; the contacts move above its equator, the fingers
+    close on after it, and the squeeze pushes it further out (SLIPPED, squeezing out, the ball
+    still between both fingers). Gripped again with 3 N, it stays where it was held."""
+    ball = ("{name: ball, category: object, shape: urdf, urdf: sphere_small.urdf, footprint_m: 0.03, "
+            "z_offset_m: 0.03, mass_kg: 0.5, position_m: [0.5, 0.0]}")
+    # The TCP at the ball's centre, fingers closing along world x.
+    grasp = Grasp((0.5, 0.0, 0.655), tuple(top_down_quat(0.0)), 0.06, (0, 0, -1.0), 1.0, "top", "ball",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.03), "support_z_m": 0.625})
+    runs = {}
+    for force in (2.3, 3.0):
+        watch = _Fingers(grasp)
+        r = run_task(task(write_task, scene(write_task, ball), f"""\
+            - approach:      {{grasp: "{{grasp}}", standoff_m: 0.08}}
+            - close_gripper: {{max_force_n: 3}}
+            - lift:          {{height_m: 0.1}}
+            - close_gripper: {{max_force_n: {force}, hold_s: 2.0}}
+            """, extra="blackboard: {grasp: null}\n"), observers=[watch])
+        runs[force] = (r, watch)
+    r, watch = runs[2.3]
+    assert r["exit_code"] == 1 and reasons(r) == [("close_gripper", "SLIPPED")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].close_gripper"
+    m = r["failure"]["message"]
+    assert m.startswith("ball is squeezing out: the fingers closed on by ") and m.endswith(
+        " mm after the grip settled"), m
+    closed_mm = float(m.split("closed on by ")[1].split(" mm")[0])
+    assert closed_mm > 2.0  # slip_width_m
+    # Still between both fingers, which have closed on by that much from the 62 mm they held it at.
+    assert watch.left == watch.right == {"ball"}
+    assert abs(watch.width_m * 1000 - (62.0 - closed_mm)) < 0.5
+    dz = r["objects"]["ball"]["position_m"][2] - r["objects"]["ball"]["initial_position_m"][2]
+    assert 0.05 < dz < 0.1 - 0.005  # slid down from where it was held, not dropped yet
+    r, watch = runs[3.0]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert watch.left == watch.right == {"ball"} and abs(watch.width_m - 0.062) < 0.0005
+    dz = r["objects"]["ball"]["position_m"][2] - r["objects"]["ball"]["initial_position_m"][2]
+    assert abs(dz - 0.1) < 0.002
+
 # -- move_home ----------------------------------------------------------------------------------------
 def test_move_home_tracking_while_rising_with_an_off_centre_load(write_task):
     """The 8 kg bar of test_skill_reasons' lift test (20 x 4 x 10 cm, along x), gripped 7 cm from its
