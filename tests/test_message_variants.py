@@ -4,6 +4,13 @@ test_skill_reasons covers each reason once; a reason often has several messages 
 after the grip settled, a tracking failure in one phase or another). Each test here builds the
 physical cause of one message and asserts the reason, the message and what happened in the world,
 against a run that differs in one thing and succeeds.
+
+Not covered: handover's SLIPPED while it settles ("left the fingers before any pull"). The person
+who takes the object reaches only once it has been held still for 0.2 s after the robot offers
+it, and from outside the distance at which the arm stops for them; the window closes 0.3 s after
+the offer (measured: the fastest reach allowed, 2 m/s, no delay, the hand at rest as near as the
+arm could still come to it, 0.47 m: reach 0.2 s, pull 0.43 s after the offer). Nothing else in
+the plant moves an object held still in the fingers.
 """
 
 from __future__ import annotations
