@@ -74,6 +74,20 @@ def resolve_scene(task: TaskSpec, scene_override: str | Path | None) -> LoadedSc
     return None
 
 
+def check_scene(task: TaskSpec, scene: LoadedScene, label: str) -> None:
+    """Raise :class:`TaskError` when ``task`` does not fit ``scene``, a scene it was not loaded
+    against: the checks and messages of ``load_task(file, scene=...)`` (``bt-run --scene``), i.e.
+    the objects skills and criteria name and the handover partner ``handed_over`` needs."""
+    from .spec.loader import scene_diagnostics, sort_diagnostics
+    from .yamlpos import load
+
+    doc = load(task.file)
+    diags = scene_diagnostics(task.tree, task.success, scene, label, doc, safety=task.safety,
+                              initial=dict(task.blackboard), registry=task.registry)
+    if diags:
+        raise TaskError(sort_diagnostics(diags, list(task.files)))
+
+
 def _failing_node(exc: BaseException) -> str | None:
     """The deepest behaviour on the traceback of an exception raised during a tick."""
     node = None
@@ -108,11 +122,18 @@ def run_task(
     gui: bool = False,
     observers: list[Observer] | None = None,
 ) -> dict:
-    """Run one episode and return its report (see ``DESIGN.md``). ``report['exit_code']`` is set."""
+    """Run one episode and return its report (a dict: status, failure, ticks, ...). ``report["exit_code"]`` is set.
+
+    ``scene`` runs the task on another scene file than its own; the task is checked against it
+    first, as ``bt-run --scene`` does: a task that names objects the scene lacks (or criteria it
+    cannot judge) raises :class:`TaskError` with the loader's messages before the plant is built.
+    """
     from .plant.plant import Plant
 
     observers = list(observers or [])
     loaded = resolve_scene(task, scene)
+    if scene is not None and loaded is not None:
+        check_scene(task, loaded, str(scene))
     plant = Plant(loaded, seed=seed, gui=gui) if loaded is not None else None
     try:
         tree = build_tree(task)

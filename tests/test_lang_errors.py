@@ -275,6 +275,53 @@ def test_scene_override_checked_before_anything_runs(command, tmp_path, monkeypa
         f"error: --scene: scene file not found: {tmp_path / 'nope.yaml'} (tried {tmp_path / 'nope.yaml'})")
 
 
+def test_scene_given_to_run_task_checked_as_the_cli_does(tmp_path, capsys):
+    # bt_manip.run_task(spec, scene=...) checks the task against that scene with the messages of
+    # bt-run --scene, before the plant is built (no observer is started); so does evaluate(scene=)
+    import bt_manip
+    from bt_manip.eval import evaluate
+
+    p = tmp_path / "t.yaml"
+    p.write_text(f"task: a\nscene: {SIM}/table_clear.yaml\ntree:\n"
+                 '  detect_object: {target: box, output: "{box}"}\n'
+                 "success:\n  - all_in_container: {container: tray}\n")
+    other = SIM / "table_cup.yaml"
+    assert main(["run", str(p), "--scene", str(other)]) == 2
+    cli = [line.removeprefix("error: ") for line in capsys.readouterr().err.splitlines()[-2:]]
+    assert cli == [
+        f"{p}:4:27: tree.detect_object.target: no object 'box' in the scene; objects: cup",
+        f"{p}:6:35: success[0].all_in_container.container: no object 'tray' in scene {other}; objects: cup"]
+
+    class Started:
+        started = False
+
+        def on_start(self, run):
+            Started.started = True
+
+        def on_tick(self, run):
+            pass
+
+        def on_end(self, run, report):
+            pass
+
+    spec = bt_manip.load_task(p)  # valid on its own scene
+    with pytest.raises(bt_manip.TaskError) as exc:
+        bt_manip.run_task(spec, scene=other, observers=[Started()])
+    assert str(exc.value).splitlines() == cli
+    assert exc.value.exit_code == 2 and not Started.started
+    with pytest.raises(bt_manip.TaskError) as exc:
+        evaluate(p, 2, workers=1, scene=other)
+    assert str(exc.value).splitlines() == cli
+
+    # handed_over needs the scene's handover partner: table_cup has none
+    handover = ROOT / "tasks" / "handover_cup.yaml"
+    with pytest.raises(bt_manip.TaskError) as exc:
+        bt_manip.run_task(bt_manip.load_task(handover), scene=other)
+    assert str(exc.value) == (
+        f"{handover}:16:18: success[0].handed_over: handed_over is judged on the scene's handover partner, "
+        f"and scene {other} has none (see sim/table_cup_handover.yaml)")
+
+
 PICK_TASK = ROOT / "tasks" / "pick_cup.yaml"
 
 

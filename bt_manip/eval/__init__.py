@@ -116,7 +116,7 @@ def evaluate(
 
     check_args(episodes, workers, seed, backend, record, min_success, address)
     task_path = Path(task)
-    spec = load_task(task_path)  # TaskError on bad input: nothing has started yet
+    spec = load_task(task_path, scene=scene)  # TaskError on bad input (also against scene): nothing has started yet
     loaded_scene = resolve_scene(spec, scene)
     if backend == "ray":
         from .ray_backend import import_ray

@@ -536,26 +536,11 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     initial = dict(getattr(header, "blackboard", {}) or {})
     if tree is not None:
         p.add_all(check_blackboard(tree, initial, registry))
-        objects = ({o.name for o in scene.spec.objects} if scene is not None
-                   else _Unread() if scene_path is not None or scene_override is not None else None)
-        check = TaskCheck(safety, objects, scene,
-                          initial, _writers(tree), _task_reasons(tree, registry), registry)
-        for node in tree.walk():
-            if isinstance(node, Broken):
-                continue
-            for fname, message in node.cross_check(check):
-                p.add(_field_diag(node, fname, message))
-    if scene is not None:
-        names = {o.name for o in scene.spec.objects}
-        for c in criteria:
-            if c is not None:
-                p.add_all(_criterion_objects(c, names, scene_label, doc))
-                base = tuple(_crit_path(c))
-                if base[-1] == "handed_over" and scene.spec.handover_partner is None:
-                    p.add(Diagnostic(doc.pos(base), format_path(base),
-                                     f"handed_over is judged on the scene's handover partner, and scene "
-                                     f"{scene_label} has none (see sim/table_cup_handover.yaml)"))
-    elif any(c is not None for c in criteria) and scene_path is None and scene_override is None:
+    objects = ({o.name for o in scene.spec.objects} if scene is not None
+               else _Unread() if scene_path is not None or scene_override is not None else None)
+    p.add_all(scene_diagnostics(tree, [c for c in criteria if c is not None], scene, scene_label, doc,
+                                safety=safety, initial=initial, registry=registry, objects=objects))
+    if scene is None and any(c is not None for c in criteria) and scene_path is None and scene_override is None:
         p.add(Diagnostic(doc.key_pos(("success",)), "success",
                          "success criteria are judged on the plant: the task needs a 'scene'"))
     if errors:
@@ -569,6 +554,44 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     )
     spec._registry = registry
     return spec
+
+
+def scene_diagnostics(tree: NodeSpec | None, criteria, scene, scene_label: str | None, doc: Doc, *,
+                      safety: SafetySpec, initial: dict[str, Any], registry: Registry,
+                      objects: set[str] | None = None) -> list[Diagnostic]:
+    """The checks of a task against the scene it runs on: every node's ``cross_check`` (the objects
+    skills name, ...), the objects the success criteria name, and the handover partner that
+    ``handed_over`` needs. :func:`load_task` runs them on the task's scene or ``scene=``'s, and
+    :func:`bt_manip.run_task` on a scene given to it (``doc`` is the task file's). ``objects``
+    defaults to the scene's object names (None without a scene)."""
+    out: list[Diagnostic] = []
+    if objects is None and scene is not None:
+        objects = {o.name for o in scene.spec.objects}
+    if tree is not None:
+        check = TaskCheck(safety, objects, scene,
+                          initial, _writers(tree), _task_reasons(tree, registry), registry)
+        for node in tree.walk():
+            if isinstance(node, Broken):
+                continue
+            for fname, message in node.cross_check(check):
+                out.append(_field_diag(node, fname, message))
+    if scene is not None:
+        names = {o.name for o in scene.spec.objects}
+        for c in criteria:
+            out.extend(_criterion_objects(c, names, scene_label, doc))
+            base = tuple(_crit_path(c))
+            if base[-1] == "handed_over" and scene.spec.handover_partner is None:
+                out.append(Diagnostic(doc.pos(base), format_path(base),
+                                      f"handed_over is judged on the scene's handover partner, and scene "
+                                      f"{scene_label} has none (see sim/table_cup_handover.yaml)"))
+    seen: set[tuple[str, str]] = set()  # once each, as _Parser.add records them
+    unique = []
+    for d in out:
+        key = (str(d.pos), _strip_note(d.message))
+        if key not in seen:
+            seen.add(key)
+            unique.append(d)
+    return unique
 
 
 def load_task_library(path: str | Path) -> tuple[Registry, dict[str, dict]]:
