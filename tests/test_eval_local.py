@@ -166,3 +166,35 @@ def test_ray_backend_without_ray_is_exit_2(monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if ray were not installed
     assert main(["eval", str(PICK), "--episodes", "1", "--backend", "ray"]) == 2
     assert "pip install 'bt_manip[ray]'" in capsys.readouterr().err
+
+
+def no_episode(job):
+    """An episode function that must not be called."""
+    raise AssertionError(f"episode {job.seed} ran")
+
+
+def test_default_record_dir_checked_before_any_episode(tmp_path, monkeypatch, capsys):
+    # The default recording directory runs/<task>/eval-<time>/ is checked as --record-dir is: here
+    # ./runs is a file, so nothing can be recorded; exit 2 naming the directory, no episode, no report.
+    import re
+
+    from bt_manip.errors import TaskError
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs").write_text("not a directory\n")
+    report = tmp_path / "r.json"
+    assert main(["eval", str(PICK), "-n", "2", "-j", "1", "--quiet", "--report", str(report)]) == 2
+    err = capsys.readouterr().err
+    assert re.fullmatch(r"error: --record-dir: cannot write runs/pick_cup/eval-\d{8}-\d{6}: runs is not a "
+                        r"directory \(the default directory of --record failures; choose one with "
+                        r"--record-dir DIR, or --record none\)", err.splitlines()[-1]), err
+    assert "Traceback" not in err and not report.exists()
+    with pytest.raises(TaskError, match=r"--record-dir: cannot write runs/pick_cup/eval-.* --record all;"):
+        evaluate(PICK, 2, workers=1, record="all", episode=no_episode)
+    # the directory given with --record-dir keeps its own message (no note about the default)
+    assert main(["eval", str(PICK), "-n", "2", "--quiet", "--record-dir", "runs/x"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "error: --record-dir: cannot write runs/x: runs is not a directory")
+    # nothing to record, nothing checked: the evaluation runs
+    rep = evaluate(PICK, 1, seed=3, workers=1, record="none")
+    assert rep["successes"] == 1 and rep["record_dir"] is None

@@ -89,6 +89,21 @@ def check_args(episodes: int, workers: int | None, seed: int, backend: str, reco
         raise TaskError.at(None, "--address", "only applies to --backend ray")
 
 
+def check_record_dir(path: Path, record: str, *, default: bool) -> None:
+    """TaskError (exit 2, flag ``--record-dir``) unless recordings can be written in ``path``; for
+    the default directory the message says so and how to choose another."""
+    from ..cli.common import check_output
+
+    try:
+        check_output("--record-dir", path, directory=True)
+    except TaskError as exc:
+        if not default:
+            raise
+        d = exc.diagnostics[0]
+        raise TaskError.at(d.pos, d.path, f"{d.message} (the default directory of --record {record}; "
+                                          "choose one with --record-dir DIR, or --record none)") from None
+
+
 def evaluate(
     task: str | Path,
     episodes: int,
@@ -109,7 +124,8 @@ def evaluate(
     The task (and ``scene``) are loaded here first, so bad input raises :class:`TaskError` before
     any worker starts. ``record``: ``none``, ``failures`` (keep the rerun recordings of failed
     episodes) or ``all``, in ``record_dir`` (default ``runs/<task>/eval-<time>/``), one
-    ``seed<N>.rrd`` per episode. ``episode`` is the per-job function (for tests).
+    ``seed<N>.rrd`` per episode; a directory that cannot be written raises :class:`TaskError` before
+    any episode runs. ``episode`` is the per-job function (for tests).
     """
     from ..runner import resolve_scene
     from ..spec.loader import load_task
@@ -129,6 +145,7 @@ def evaluate(
     if record != "none":
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         rec_dir = Path(record_dir) if record_dir else Path("runs") / spec.task / f"eval-{stamp}"
+        check_record_dir(rec_dir, record, default=not record_dir)
         rec_dir.mkdir(parents=True, exist_ok=True)
         rec_dir = rec_dir.resolve()
     jobs = [EpisodeJob(str(task_path.resolve()), seed + i, str(Path(scene).resolve()) if scene else None,
