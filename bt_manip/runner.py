@@ -51,7 +51,11 @@ class Run:
     plant: Any
     tree: py_trees.trees.BehaviourTree
     ctx: RunContext
+    #: Ticks completed (the tree's tick returned).
     tick: int = 0
+    #: The 1-based number of the tick that was under way when the run ended (an exception in a
+    #: skill or plugin, or a second Ctrl-C), or None when every tick begun had completed.
+    ended_in_tick: int | None = None
     started_wall: float = field(default_factory=time.perf_counter)
     status: str = "RUNNING"
     error: str | None = None
@@ -122,7 +126,7 @@ def run_task(
     gui: bool = False,
     observers: list[Observer] | None = None,
 ) -> dict:
-    """Run one episode and return its report (a dict: status, failure, ticks, ...). ``report["exit_code"]`` is set.
+    """Run one episode and return its report (see :func:`make_report`); ``report["exit_code"]`` is set.
 
     ``scene`` runs the task on another scene file than its own; the task is checked against it
     first, as ``bt-run --scene`` does: a task that names objects the scene lacks (or criteria it
@@ -180,14 +184,17 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
     for ob in observers:
         ob.on_start(run)
     timed_out = False
+    in_tick = False
     stop = _DeferredInterrupt()
     try:
         stop.install()
         while True:
             if stop.signal_name:
                 raise KeyboardInterrupt(stop.signal_name)
+            in_tick = True
             tree.tick()
             run.tick += 1
+            in_tick = False
             for ob in observers:
                 ob.on_tick(run)
             if tree.root.status != Status.RUNNING:
@@ -202,11 +209,13 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
                 run.ctx.clock.advance(tick_dt)
         run.status = "TIMEOUT" if timed_out else tree.root.status.name
     except KeyboardInterrupt as exc:
+        run.ended_in_tick = run.tick + 1 if in_tick else None
         run.status = "INTERRUPTED"
         name = str(exc)
         run.error = (f"interrupted ({name})" if name and name != "SIGINT"
                      else "interrupted by the user (Ctrl-C)")
     except Exception as exc:  # a skill or plugin raised: report it, keep the logs
+        run.ended_in_tick = run.tick + 1 if in_tick else None
         node = _failing_node(exc)
         run.status = "ERROR"
         run.error_node = node
@@ -225,6 +234,11 @@ def _execute(run: Run, observers: list[Observer]) -> dict:
 
 
 def make_report(run: Run, timed_out: bool) -> dict:
+    """The run report. Besides the outcome (``status``, ``success``, ``exit_code``, ``failure``,
+    ``criteria``), ``ticks`` counts the ticks that completed, and ``ended_in_tick`` is the 1-based
+    number of the tick under way when the run ended (status ERROR: a skill or plugin raised in it;
+    INTERRUPTED: a second Ctrl-C), None when the run ended between ticks. A run whose first tick
+    raised has ``ticks`` 0 and ``ended_in_tick`` 1."""
     task, plant, ctx = run.task, run.plant, run.ctx
     criteria = []
     if plant is not None and run.status not in ("ERROR",):
@@ -277,6 +291,7 @@ def make_report(run: Run, timed_out: bool) -> dict:
         "failure": failure,
         "failures": [f.to_dict() for f in ctx.failures],
         "ticks": run.tick,
+        "ended_in_tick": run.ended_in_tick,
         "sim_time_s": round(run.sim_time, 4),
         "wall_time_s": round(time.perf_counter() - run.started_wall, 4),
         "safety": monitor.report() if monitor else {"estop": False, "events": [], "max_tcp_speed_mps": 0.0,

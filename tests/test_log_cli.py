@@ -12,7 +12,9 @@ import time
 import pytest
 from rerun_bindings import check_for_rrd_footer
 
+import bt_manip
 from bt_manip.log.rrd import read_recording
+from bt_manip.runner import run_task
 
 from .conftest import ROOT, TASKS, run_cli
 
@@ -160,6 +162,32 @@ def test_exception_in_a_plugin_is_printed_and_recorded(tmp_path, write_task):
     assert rrd.node_statuses(5)["tree.sequence[1].boom"] == "RUNNING"  # raised during tick 6
     assert rrd.node_statuses(6)["tree.sequence[1].boom"] == "EXCEPTION"
     assert "ZeroDivisionError" in rrd.texts("log/events")[-1][2]
+
+
+FIRST_TICK_PLUGIN = PLUGIN.replace("if self.n > 5:", "if self.n > 0:")
+
+
+def test_the_tick_that_raised_is_named(tmp_path, write_task):
+    # A run whose first tick raised completed no tick: the summary says it failed in tick 1 (it used
+    # to say "tree ERROR, 0 ticks"), the report keeps ticks 0 and has ended_in_tick 1.
+    (tmp_path / "boom.py").write_text(FIRST_TICK_PLUGIN)
+    text = "task: boom\nscene: {SIM}/table_cup.yaml\nplugins: [boom.py]\ntree:\n  boom: {}\n"
+    report = tmp_path / "r.json"
+    r = run_cli("run", str(write_task(text)), "--no-log", "--report", str(report))
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "FAILED: boom seed 0: tree ERROR, failed in tick 1, 0.00 s sim," in r.stdout, r.stdout
+    rep = json.loads(report.read_text())
+    assert (rep["status"], rep["ticks"], rep["ended_in_tick"]) == ("ERROR", 0, 1)
+    # raised in its sixth tick (five completed); a run that ends normally counts its ticks
+    from bt_manip.cli.run_cmd import ticks_text
+
+    (tmp_path / "boom.py").write_text(PLUGIN)
+    rep = run_task(bt_manip.load_task(write_task(text)))
+    assert (rep["status"], rep["ticks"], rep["ended_in_tick"]) == ("ERROR", 5, 6)
+    assert ticks_text(rep) == "failed in tick 6"
+    rep = run_task(bt_manip.load_task(write_task("task: ok\ntree: success\n")))
+    assert (rep["status"], rep["ticks"], rep["ended_in_tick"]) == ("SUCCESS", 1, None)
+    assert ticks_text(rep) == "1 tick"
 
 
 def test_gui_without_a_display_is_exit_2():

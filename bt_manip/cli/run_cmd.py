@@ -155,13 +155,25 @@ def _event_summary(events: list[dict]) -> list[str]:
     return out
 
 
+def ticks_text(report: dict) -> str:
+    """``172 ticks``; for a run that ended inside a tick, the tick it ended in (``failed in tick 1``:
+    the first tick raised), and for one that raised between ticks, how many had completed."""
+    n, during = report["ticks"], report.get("ended_in_tick")
+    what = {"ERROR": "failed", "INTERRUPTED": "interrupted"}.get(report["status"])
+    if what and during is not None:
+        return f"{what} in tick {during}"
+    if what:
+        return f"{what} after {n} tick{'' if n == 1 else 's'}"
+    return f"{n} tick{'' if n == 1 else 's'}"
+
+
 def _print_result(report: dict, args) -> None:
     for c in report["criteria"]:
         print(f"criterion {c['name']}: {'ok' if c['ok'] else 'FAILED'} {c['value']}")
     f = report["failure"]
     verdict = "SUCCESS" if report["success"] else "FAILED"
     line = (f"{verdict}: {report['task']} seed {report['seed']}: tree {report['status']}, "
-            f"{report['ticks']} ticks, {report['sim_time_s']:.2f} s sim, {report['wall_time_s']:.2f} s wall, "
+            f"{ticks_text(report)}, {report['sim_time_s']:.2f} s sim, {report['wall_time_s']:.2f} s wall, "
             f"exit {report['exit_code']}")
     print(line)
     if f:

@@ -71,6 +71,7 @@ def row_from_report(report: dict, wall_time_s: float) -> dict:
         "node": failure.get("node"),
         "message": failure.get("message"),
         "ticks": report.get("ticks"),
+        "ended_in_tick": report.get("ended_in_tick"),
         "sim_time_s": report.get("sim_time_s"),
         "wall_time_s": round(wall_time_s, 4),
         "peak_force_n": safety.get("peak_force_n"),
@@ -87,7 +88,7 @@ def exception_row(job: EpisodeJob, message: str, wall_time_s: float = 0.0) -> di
     """The row of an episode that raised or whose worker died: a failure with reason EXCEPTION."""
     return {
         "seed": job.seed, "success": False, "exit_code": 1, "status": "ERROR", "reason": "EXCEPTION",
-        "node": None, "message": message, "ticks": None, "sim_time_s": None,
+        "node": None, "message": message, "ticks": None, "ended_in_tick": None, "sim_time_s": None,
         "wall_time_s": round(wall_time_s, 4), "peak_force_n": None, "max_tcp_speed_mps": None,
         "min_human_distance_m": None, "estop": False, "objects": {}, "log": None,
     }
