@@ -184,6 +184,11 @@ def test_refusals_and_timeouts_while_holding_then_place(write_task):
     assert m[1].startswith("safe height pose [") and "is out of reach" in m[1]
     assert m[2].startswith("lowest place pose [") and "is out of reach" in m[2]
     assert "handover pose [1.1" in m[3] and "is out of reach" in m[3], m[3]
+    # each gives both IK errors and which is over its tolerance (move_home's rise: 10 mm, 2.9 deg)
+    from .test_skill_ik_messages import ik_errors
+
+    assert ik_errors(m[0])[0] in ("position", "both") and ik_errors(m[1], 10.0, 2.9)[0] in ("position", "both")
+    assert ik_errors(m[2])[1] > 100 and ik_errors(m[3])[1] > 100  # far out of reach: position
     assert m[4] == "home joint move not done after 0.2 s"
     assert m[5] == "place not done after 0.3 s (state fast)"
     # The refusals did not drop the cup: it was carried through them and set down upright, where

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import inspect
+
 from pydantic import Field
 
 from ..plant.panda import FINGER_MAX_M
 from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
-from .motion import MotionSkill
+from .motion import MotionSkill, unreachable_why
 from .types import Grasp
 
 
@@ -57,6 +59,11 @@ class Approach(MotionSkill):
                 ]
                 self.label = f"grasp #{i} {g.kind} {g.meta.get('label', '')}".strip()
                 return
-            tried.append(f"#{i} {g.kind} q={g.quality:.2f} {'pre-grasp' if not ok_pre else 'grasp'}: {reach.why}")
+            why = reach.why
+            if why.startswith("IK error"):  # say which of position and orientation missed, by how much
+                params = inspect.signature(make_reach).parameters
+                why = unreachable_why(self.plant.arm, pre if not ok_pre else g.pos(), g.orn(),
+                                      params["tol_m"].default, params["tol_rad"].default)
+            tried.append(f"#{i} {g.kind} q={g.quality:.2f} {'pre-grasp' if not ok_pre else 'grasp'}: {why}")
         shown = "; ".join(tried[:4]) + ("; ..." if len(tried) > 4 else "")
         self.refuse("IK_UNREACHABLE", f"none of {len(cands)} grasps is reachable ({shown})")

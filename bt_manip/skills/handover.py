@@ -13,6 +13,7 @@ from ..spec.base import BBReadOf, NodeSpec, WorldM
 from .base import Skill
 from ..plant.geometry import quat_to_matrix
 from .carry import object_bottom, tcp_for_object, wrap
+from .motion import unreachable_why
 from .types import Grasp
 
 G = 9.81
@@ -121,10 +122,10 @@ class Handover(Skill):
             self.failure = ("SLIPPED", "nothing is held between the fingers")
             return
         for label, p_, o_ in (("carry height", up, orn), ("above the handover pose", across, orn2), ("handover pose", offer, orn2)):
-            ok, err = arm.reachable(p_, o_)
+            ok, _ = arm.reachable(p_, o_)
             if not ok:
                 self.failure = ("IK_UNREACHABLE", f"{label} {np.round(p_, 3).tolist()} is out of reach "
-                                f"(IK error {err * 1000:.0f} mm)")
+                                f"({unreachable_why(arm, p_, o_)})")
                 return
         self.moves = [(up, orn), (across, orn2), (offer, orn2)]
         self.motion = arm.move_to(*self.moves.pop(0), self.spec.speed_mps)

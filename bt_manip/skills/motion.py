@@ -2,10 +2,42 @@
 
 from __future__ import annotations
 
+import inspect
+import math
+
 import numpy as np
 from py_trees.common import Status
 
 from .base import Skill
+
+
+def ik_miss(perr: float, oerr: float, tol_m: float, tol_rad: float) -> str:
+    """Why an IK solve missed its pose, with both errors and which one is over its tolerance:
+    ``IK position error 12.0 mm, over the tolerance 3 mm; orientation 0.3 deg``, ``IK orientation
+    error 5.3 deg, over the tolerance 1.7 deg; position 0.4 mm``, or ``IK error 12.0 mm and 63.4 deg,
+    over the tolerances 3 mm and 1.7 deg``."""
+    mm, deg, tol_mm, tol_deg = perr * 1000, math.degrees(oerr), tol_m * 1000, math.degrees(tol_rad)
+    if perr > tol_m and oerr > tol_rad:
+        return f"IK error {mm:.1f} mm and {deg:.1f} deg, over the tolerances {tol_mm:.0f} mm and {tol_deg:.1f} deg"
+    if oerr > tol_rad:
+        return f"IK orientation error {deg:.1f} deg, over the tolerance {tol_deg:.1f} deg; position {mm:.1f} mm"
+    return f"IK position error {mm:.1f} mm, over the tolerance {tol_mm:.0f} mm; orientation {deg:.1f} deg"
+
+
+def reach_tolerances() -> tuple[float, float]:
+    """The tolerances (m, rad) of ``Panda.reachable`` (its defaults, so the two cannot drift apart)."""
+    from ..plant.panda import Panda
+
+    params = inspect.signature(Panda.reachable).parameters
+    return float(params["tol_m"].default), float(params["tol_rad"].default)
+
+
+def unreachable_why(arm, pos, orn, tol_m: float | None = None, tol_rad: float | None = None) -> str:
+    """:func:`ik_miss` for a pose ``arm.reachable`` refused: the same solve on the kinematic copy,
+    from the arm's present angles, which also gives the orientation error."""
+    d_m, d_rad = reach_tolerances()
+    _, perr, oerr = arm.kin.solve(np.asarray(pos, dtype=float), np.asarray(orn, dtype=float), arm.q())
+    return ik_miss(perr, oerr, d_m if tol_m is None else tol_m, d_rad if tol_rad is None else tol_rad)
 
 
 class MotionSkill(Skill):
@@ -86,8 +118,8 @@ class MotionSkill(Skill):
             self.plant.arm.cancel()
 
     def check_reachable(self, label: str, pos, orn) -> bool:
-        ok, err = self.plant.arm.reachable(pos, orn)
+        ok, _ = self.plant.arm.reachable(pos, orn)
         if not ok:
             self.refuse("IK_UNREACHABLE", f"{label} pose {np.round(pos, 3).tolist()} is out of reach "
-                        f"(IK error {err * 1000:.0f} mm)")
+                        f"({unreachable_why(self.plant.arm, pos, orn)})")
         return ok

@@ -8,7 +8,7 @@ from pydantic import Field
 
 from ..plant.panda import MAX_JOINT_SPEED_RADPS, Q_HOME
 from ..spec.base import NodeSpec
-from .motion import MotionSkill
+from .motion import MotionSkill, ik_miss
 
 #: How far (m) the TCP may dip below the safe height during the joint move home.
 DIP_M = 0.02
@@ -17,6 +17,8 @@ RISE_STEP_M = 0.025
 #: The rise is a via point on the way home: it needs clearance, not millimetres. Its position
 #: tolerance (m); near a wrist limit the arm may get no closer than 2-5 mm to a pose straight up.
 RISE_TOL_M = 0.01
+#: Its orientation tolerance (rad).
+RISE_TOL_RAD = 0.05
 
 
 class MoveHomeSpec(NodeSpec):
@@ -78,10 +80,10 @@ class MoveHome(MotionSkill):
             while z < h - 1e-3:
                 z = min(h, z + RISE_STEP_M)
                 qh, perr, oerr = kin.solve(np.array([pos[0], pos[1], z]), orn, qh)
-                if perr > RISE_TOL_M or oerr > 0.05:
+                if perr > RISE_TOL_M or oerr > RISE_TOL_RAD:
                     if k == 0:
                         self.refuse("IK_UNREACHABLE", f"safe height pose {np.round([pos[0], pos[1], z], 3).tolist()} "
-                                    f"is out of reach (IK error {perr * 1000:.0f} mm, {oerr:.2f} rad)")
+                                    f"is out of reach ({ik_miss(perr, oerr, RISE_TOL_M, RISE_TOL_RAD)})")
                         return None
                     return best_h  # higher is out of reach
             low = self.lowest_tcp_z(qh)

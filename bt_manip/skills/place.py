@@ -9,6 +9,7 @@ from pydantic import Field, model_validator
 from ..spec.base import BBReadOf, NodeSpec
 from .base import Skill
 from .carry import object_bottom, tcp_for_object
+from .motion import unreachable_why
 from .types import Grasp, PlaceTarget
 
 
@@ -151,10 +152,10 @@ class Place(Skill):
         self.held = self.plant.grasped_body()
         self.watch: ContactWatch | None = None
         self.state = "refuse" if self.held is None else "fast"
-        ok, err = arm.reachable(self.lowest, orn)
+        ok, _ = arm.reachable(self.lowest, orn)
         if self.state != "refuse" and not ok:
             self.state = "unreachable"
-            self.err = err
+            self.why = unreachable_why(arm, self.lowest, orn)
             return
         if self.state == "fast":
             self.motion = arm.move_to(self.above, orn, self.spec.approach_speed_mps)
@@ -188,7 +189,7 @@ class Place(Skill):
             return self.fail("SLIPPED", "nothing is held between the fingers")
         if self.state == "unreachable":
             return self.fail("IK_UNREACHABLE", f"lowest place pose {np.round(self.lowest, 3).tolist()} is out of "
-                             f"reach (IK error {self.err * 1000:.0f} mm)")
+                             f"reach ({self.why})")
         if self.active_now() - self.t0 > self.spec.timeout_s:
             self.cancel()
             return self.fail("TIMEOUT", f"place not done after {self.spec.timeout_s:.1f} s (state {self.state})")
