@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 import re
 from pathlib import Path
 
@@ -279,3 +280,76 @@ def test_range_errors_point_at_their_field_and_all_are_reported(write_task):
     for e in expected:
         assert any(m.startswith(e) for m in msgs), (e, msgs)
     assert len(msgs) == len(expected), msgs
+
+
+CUP_AT = "{name: %s, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, position_m: [%s, %s]}"
+BOX_AT = ("{name: %s, shape: box, size_m: [0.1, 0.04, 0.1], mass_kg: 0.2, yaw_rad: %s, "
+          "position_m: [%s, %s]}")
+
+
+@pytest.mark.parametrize("objects, overlap", [
+    ([CUP_AT % ("a", 0.5, 0.0), CUP_AT % ("b", 0.56, 0.0)], "by 10 mm"),  # 70 mm apart needed
+    ([CUP_AT % ("a", 0.5, 0.0), CUP_AT % ("b", 0.5, 0.07)], None),  # touching
+    # A box 100 x 40 mm: along its long side a cup 8 cm off the centre cuts 25 mm into it ...
+    ([BOX_AT % ("a", 0.0, 0.5, 0.0), CUP_AT % ("b", 0.58, 0.0)], "by 5 mm"),
+    # ... across it, 8 cm is clear (20 mm half width + 35 mm); turned 90 deg it overlaps.
+    ([BOX_AT % ("a", 0.0, 0.5, 0.0), CUP_AT % ("b", 0.5, 0.08)], None),
+    ([BOX_AT % ("a", 1.5708, 0.5, 0.0), CUP_AT % ("b", 0.5, 0.08)], "by 5 mm"),
+    # Two boxes side by side along y, 45 mm apart (40 mm wide): clear; turned 45 deg one cuts in.
+    ([BOX_AT % ("a", 0.0, 0.5, 0.0), BOX_AT % ("b", 0.0, 0.5, 0.045)], None),
+    ([BOX_AT % ("a", 0.0, 0.5, 0.0), BOX_AT % ("b", 0.7854, 0.5, 0.045)], "by 2"),
+])
+def test_fixed_objects_must_not_overlap(write_task, objects, overlap):
+    p = write_task("scene: s\nobjects:\n" + "".join(f"  - {o}\n" for o in objects), "s.yaml")
+    if overlap is None:
+        load_scene(p)
+        return
+    with pytest.raises(TaskError) as ei:
+        load_scene(p)
+    [msg] = [str(d) for d in ei.value.diagnostics]
+    assert msg.startswith(f"{p}:4:") and "objects[1].position_m: object 'b' at" in msg, msg
+    assert f"overlaps object 'a' at" in msg and overlap in msg and "move one of them" in msg, msg
+
+
+def test_crowded_region_is_a_scene_error_with_its_position(write_task):
+    """A region too small for its objects: exit 2 with the region's line:col and the seed, when the
+    episode is built (it depends on the seed), not an internal error; and an object drawn in a
+    region keeps clear of a fixed object listed after it (it did not look at later ones)."""
+    scene = write_task("""\
+        scene: crowd
+        objects:
+          - {name: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, region: {x_m: [0.5, 0.52], y_m: [0.0, 0.02]}}
+          - {name: cup2, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, region: {x_m: [0.5, 0.52], y_m: [0.0, 0.02]}}
+        """, "crowd.yaml")
+    task = write_task("""\
+        task: t
+        scene: crowd.yaml
+        tree:
+          detect_object: {target: cup, output: "{cup}"}
+        """, "t.yaml")
+    r = run_cli("run", str(task), "--no-log", "--seed", "3")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert (f"{scene}:4:89: objects[1].region: seed 3: no place for object 'cup2' (footprint radius 0.035 m) "
+            "in its region after 200 tries, 0.03 m clear of the others ('cup')") in r.stderr, r.stderr
+    assert "internal error" not in r.stderr
+    from bt_manip.plant.plant import Plant
+
+    before_fixed = write_task("""\
+        scene: s
+        objects:
+          - {name: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, region: {x_m: [0.4, 0.6], y_m: [-0.1, 0.1]}}
+          - {name: can, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, position_m: [0.5, 0.0]}
+        """, "s.yaml")
+    for seed in range(20):
+        with Plant(load_scene(before_fixed), seed=seed) as plant:
+            (cx, cy, _), (kx, ky, _) = plant.true_pose("cup")[0], plant.true_pose("can")[0]
+            assert math.hypot(cx - kx, cy - ky) >= 0.07 + 0.03 - 1e-3, (seed, cx, cy, kx, ky)
+
+
+def test_an_object_may_stand_in_a_fixed_tray(write_task):
+    load_scene(write_task("""\
+        scene: s
+        objects:
+          - {name: tray, category: tray, shape: urdf, urdf: tray/traybox.urdf, scale: 0.5, fixed: true, footprint_m: 0.17, position_m: [0.45, -0.30]}
+          - {name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, position_m: [0.45, -0.30]}
+        """, "s.yaml"))

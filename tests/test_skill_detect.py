@@ -83,7 +83,9 @@ def test_mug_with_its_handle_toward_the_camera():
     # With the handle in front of the body, its roots used to pull the body fit toward it, more at
     # each round: table_objects seed 32 fitted the mug 21 mm off with a 62 mm radius (for 41) and a
     # 2.9 mm uncertainty; table_mug seed 72 was 7.9 mm off (1.4 mm uncertainty), its handle 0.14 rad.
-    for scene, seed in (("table_objects.yaml", 32), ("table_mug.yaml", 72)):
+    # Since objects are kept clear of fixed ones listed after them (the tray), table_objects seeds
+    # lay out differently; seed 45 is now the one the old fit (before 37a3e08) got 10.2 mm off.
+    for scene, seed in (("table_objects.yaml", 45), ("table_mug.yaml", 72)):
         [(_, e, err, yaw_err)] = _truth_errors(scene, [seed], "mug")
         assert err < 0.002 and abs(e.size_m["radius_m"] - 0.041) < 0.002, (scene, err, e.size_m)
         assert yaw_err < 0.05 and err < 3 * e.uncertainty_m, (scene, yaw_err, e.uncertainty_m)

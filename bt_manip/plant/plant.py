@@ -24,6 +24,7 @@ import pybullet_data
 from .camera import Camera, Frame
 from .geometry import quat_from_yaw, quat_to_matrix
 from .panda import FINGER_JOINTS, HAND_LINK, Panda
+from ..errors import TaskError
 from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
 
 
@@ -221,20 +222,29 @@ class Plant:
         placed: list[tuple[float, float, float]] = []
         sep = self.spec.min_separation_m
         c = self.client
-        for o in self.spec.objects:
+        # Objects at a fixed position are kept clear by every sampled one, also by those listed
+        # before them (the scene check makes sure the fixed ones do not overlap each other).
+        fixed = [(i, o.position_m[0], o.position_m[1], o.footprint_radius_m())
+                 for i, o in enumerate(self.spec.objects) if o.position_m is not None]
+        for i, o in enumerate(self.spec.objects):
             rad = o.footprint_radius_m()
+            later_fixed = [(fx, fy, fr) for j, fx, fy, fr in fixed if j > i]
             for _attempt in range(200):
                 if o.position_m is not None:
                     x, y = o.position_m
-                else:
-                    x = float(self.rng.uniform(*o.region.x_m))
-                    y = float(self.rng.uniform(*o.region.y_m))
-                if all(math.hypot(x - px, y - py) >= rad + pr + sep for px, py, pr in placed):
                     break
-                if o.position_m is not None:
+                x = float(self.rng.uniform(*o.region.x_m))
+                y = float(self.rng.uniform(*o.region.y_m))
+                if all(math.hypot(x - px, y - py) >= rad + pr + sep for px, py, pr in placed + later_fixed):
                     break
             else:
-                raise RuntimeError(f"could not place object '{o.name}' without overlap in its region")
+                self.close()
+                others = ", ".join(f"'{q.name}'" for q in self.spec.objects if q is not o)
+                raise TaskError.at(
+                    self.scene.doc.pos(("objects", i, "region")), f"objects[{i}].region",
+                    f"seed {self.seed}: no place for object '{o.name}' (footprint radius {rad:.3f} m) in its "
+                    f"region after 200 tries, {sep} m clear of the others ({others}); make the region larger "
+                    f"or min_separation_m smaller")
             placed.append((x, y, rad))
             yaw = self._sample(o.yaw_rad)
             friction = self._sample(o.friction)

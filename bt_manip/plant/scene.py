@@ -331,6 +331,47 @@ def _urdf_exists(scene_path: Path, rel: str) -> bool:
     return (scene_path.parent / rel).exists() or (Path(pybullet_data.getDataPath()) / rel).exists()
 
 
+def _footprint(o) -> tuple:
+    """An object's outline on the table at its fixed position: ('circle', x, y, r) or, for a box of
+    fixed yaw, ('rect', x, y, half_x, half_y, yaw)."""
+    x, y = o.position_m
+    if isinstance(o, BoxObject) and not isinstance(o.yaw_rad, tuple):
+        return ("rect", x, y, o.size_m[0] / 2, o.size_m[1] / 2, float(o.yaw_rad))
+    return ("circle", x, y, o.footprint_radius_m())
+
+
+def _rect_corners(f) -> list[tuple[float, float]]:
+    _, x, y, hx, hy, yaw = f
+    c, s = math.cos(yaw), math.sin(yaw)
+    return [(x + c * a - s * b, y + s * a + c * b) for a, b in ((hx, hy), (-hx, hy), (-hx, -hy), (hx, -hy))]
+
+
+def _overlap_m(f1, f2) -> float:
+    """How far two footprints interpenetrate (m); <= 0 when they are apart or touch."""
+    if f1[0] == "rect" and f2[0] == "circle":
+        f1, f2 = f2, f1
+    if f1[0] == "circle" and f2[0] == "circle":
+        return f1[3] + f2[3] - math.hypot(f1[1] - f2[1], f1[2] - f2[2])
+    if f1[0] == "circle":  # circle against rectangle: the circle's centre in the box's frame
+        _, cx, cy, r = f1
+        _, x, y, hx, hy, yaw = f2
+        c, s = math.cos(yaw), math.sin(yaw)
+        u, v = c * (cx - x) + s * (cy - y), -s * (cx - x) + c * (cy - y)
+        du, dv = max(abs(u) - hx, 0.0), max(abs(v) - hy, 0.0)
+        if du == 0.0 and dv == 0.0:  # the centre is inside the box
+            return r + min(hx - abs(u), hy - abs(v))
+        return r - math.hypot(du, dv)
+    # Two rectangles: the least overlap over the four separating axes (their edge normals).
+    p1, p2 = _rect_corners(f1), _rect_corners(f2)
+    least = math.inf
+    for yaw in (f1[5], f2[5]):
+        for ax in ((math.cos(yaw), math.sin(yaw)), (-math.sin(yaw), math.cos(yaw))):
+            a = [ax[0] * px + ax[1] * py for px, py in p1]
+            b = [ax[0] * px + ax[1] * py for px, py in p2]
+            least = min(least, min(max(a), max(b)) - max(min(a), min(b)))
+    return least
+
+
 def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
     """Checks that need the whole scene: every problem, with the position of the value at fault."""
     errs: list[Diagnostic] = []
@@ -359,6 +400,19 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
         if isinstance(o, UrdfObject) and not _urdf_exists(path, o.urdf):
             errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf",
                                    f"URDF file not found: {o.urdf} (looked next to the scene and in pybullet_data)"))
+    # Objects at fixed positions must not interpenetrate: pybullet would push them apart at the start
+    # (the regions' objects are kept clear of them, and of each other, when an episode is built).
+    # A container (a tray) may hold objects put in it.
+    fixed = [(i, o, _footprint(o)) for i, o in enumerate(spec.objects)
+             if o.position_m is not None and CATEGORY_MODELS[o.kind] != "container"]
+    for k, (i, o, f) in enumerate(fixed):
+        for j, q, g in fixed[:k]:
+            depth = _overlap_m(g, f)
+            if depth > 1e-3:
+                errs.append(Diagnostic(doc.pos(("objects", i, "position_m")), f"objects[{i}].position_m",
+                                       f"object '{o.name}' at {tuple(o.position_m)} overlaps object "
+                                       f"'{q.name}' at {tuple(q.position_m)} by {1000 * depth:.0f} mm "
+                                       f"(objects[{j}]); move one of them"))
     if spec.handover_partner is not None:
         hp = spec.handover_partner
         rx, ry, rz = hp.rest_position_m
