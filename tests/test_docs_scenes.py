@@ -314,7 +314,9 @@ def test_fixed_objects_must_not_overlap(write_task, objects, overlap):
 def test_crowded_region_is_a_scene_error_with_its_position(write_task):
     """A region too small for its objects: exit 2 with the region's line:col and the seed, when the
     episode is built (it depends on the seed), not an internal error; and an object drawn in a
-    region keeps clear of a fixed object listed after it (it did not look at later ones)."""
+    region keeps clear of a fixed object listed after it (it did not look at later ones). A layout
+    that leaves no room for an object is drawn again: table_objects seeds 104 and 238 failed to build
+    (the mug found no room next to the cup, bottle and box)."""
     scene = write_task("""\
         scene: crowd
         objects:
@@ -330,7 +332,7 @@ def test_crowded_region_is_a_scene_error_with_its_position(write_task):
     r = run_cli("run", str(task), "--no-log", "--seed", "3")
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert (f"{scene}:4:89: objects[1].region: seed 3: no place for object 'cup2' (footprint radius 0.035 m) "
-            "in its region after 200 tries, 0.03 m clear of the others ('cup')") in r.stderr, r.stderr
+            "in its region, 0.03 m clear of the others ('cup'), in 20 layouts of the scene") in r.stderr, r.stderr
     assert "internal error" not in r.stderr
     from bt_manip.plant.plant import Plant
 
@@ -344,6 +346,15 @@ def test_crowded_region_is_a_scene_error_with_its_position(write_task):
         with Plant(load_scene(before_fixed), seed=seed) as plant:
             (cx, cy, _), (kx, ky, _) = plant.true_pose("cup")[0], plant.true_pose("can")[0]
             assert math.hypot(cx - kx, cy - ky) >= 0.07 + 0.03 - 1e-3, (seed, cx, cy, kx, ky)
+    for seed in (104, 238):
+        with Plant(load_scene(ROOT / "sim" / "table_objects.yaml"), seed=seed) as plant:
+            xy = {n: plant.true_pose(n)[0][:2] for n in plant.objects}
+            assert len(xy) == 5
+            r = {o.name: o.footprint_radius_m() for o in plant.spec.objects}
+            for a in xy:
+                for b in xy:
+                    if a < b:
+                        assert math.dist(xy[a], xy[b]) >= r[a] + r[b] + 0.03 - 1e-9, (seed, a, b)
 
 
 def test_an_object_may_stand_in_a_fixed_tray(write_task):

@@ -218,7 +218,32 @@ class Plant:
             return float(self.rng.uniform(v[0], v[1]))
         return float(v)
 
+    #: Whole layouts drawn before a scene is declared too crowded for a seed: an object with no room
+    #: left (200 draws of its region) starts the layout again, from the first object, with the same
+    #: generator (so a seed whose first layout fits is laid out as it always was).
+    LAYOUT_ATTEMPTS = 20
+
     def _place_objects(self) -> None:
+        for _layout in range(self.LAYOUT_ATTEMPTS):
+            stuck = self._place_once()
+            if stuck is None:
+                return
+            for obj in self.objects.values():
+                p.removeBody(obj.body, physicsClientId=self.client)
+            self.objects.clear()
+        i, o, rad = stuck
+        self.close()
+        sep = self.spec.min_separation_m
+        others = ", ".join(f"'{q.name}'" for q in self.spec.objects if q is not o)
+        raise TaskError.at(
+            self.scene.doc.pos(("objects", i, "region")), f"objects[{i}].region",
+            f"seed {self.seed}: no place for object '{o.name}' (footprint radius {rad:.3f} m) in its region, "
+            f"{sep} m clear of the others ({others}), in {self.LAYOUT_ATTEMPTS} layouts of the scene; make the "
+            f"region larger or min_separation_m smaller")
+
+    def _place_once(self):
+        """One layout of the objects; None, or (index, object, footprint radius) of the first one
+        that found no room (the bodies created so far are left for the caller to remove)."""
         placed: list[tuple[float, float, float]] = []
         sep = self.spec.min_separation_m
         c = self.client
@@ -238,13 +263,7 @@ class Plant:
                 if all(math.hypot(x - px, y - py) >= rad + pr + sep for px, py, pr in placed + later_fixed):
                     break
             else:
-                self.close()
-                others = ", ".join(f"'{q.name}'" for q in self.spec.objects if q is not o)
-                raise TaskError.at(
-                    self.scene.doc.pos(("objects", i, "region")), f"objects[{i}].region",
-                    f"seed {self.seed}: no place for object '{o.name}' (footprint radius {rad:.3f} m) in its "
-                    f"region after 200 tries, {sep} m clear of the others ({others}); make the region larger "
-                    f"or min_separation_m smaller")
+                return i, o, rad
             placed.append((x, y, rad))
             yaw = self._sample(o.yaw_rad)
             friction = self._sample(o.friction)
@@ -272,6 +291,7 @@ class Plant:
                 raise TypeError(type(o))
             p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
             self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4), o.kind)
+        return None
 
     # -- stepping --------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
