@@ -367,9 +367,13 @@ class _FingerPoints(_Fingers):
 
 def test_place_timeout_when_the_open_fingers_cannot_clear_a_box_as_wide_as_the_stroke(write_task):
     """A 77 mm box (the widest whose top the open fingers clear on the way down), set down on the
-    table and released: the fingers open to their full 80 mm stroke, and the pads stay within
-    half a millimetre of its sides (the safety monitor's touch distance), pressing on nothing.
-    place cannot tell that it has let go and gives up after 2 s. A 70 mm box is set down and left."""
+    table and released: the fingers open to their full 80 mm stroke, and the pads stay 0.3-0.4 mm
+    from its sides, within the safety monitor's touch distance (0.5 mm), pressing on nothing.
+    place counts a touch as the monitor does, so for it the fingers still touch the box; it gives
+    up after 2 s. (At the full stroke it does not refuse up front: there is no wider opening to
+    ask for.) A 76 mm box is set down and left: its pads end 0.6-0.9 mm away, still within
+    pybullet's contact margin, reported as contact points at a positive distance with 0 N, and not
+    touching (before place used the monitor's rule it timed out there too)."""
     steps = """\
         - approach:      {grasp: "{grasp}", standoff_m: 0.08}
         - close_gripper: {max_force_n: 20}
@@ -377,30 +381,81 @@ def test_place_timeout_when_the_open_fingers_cannot_clear_a_box_as_wide_as_the_s
         - place:         {grasp: "{grasp}"}
         """
     runs = {}
-    for width in (0.077, 0.07):
-        box = ("{name: box, category: box, shape: box, size_m: [0.05, %s, 0.1], mass_kg: 0.2, "
-               "position_m: [0.5, 0.0]}") % width
-        # Fingers closing along world y, across the box's width.
-        grasp = Grasp((0.5, 0.0, 0.695), tuple(top_down_quat(math.pi / 2)), width, (0, 0, -1.0), 1.0, "top", "box",
-                      meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
-        watch = _FingerPoints(grasp, "box")
-        t = task(write_task, scene(write_task, box), steps, extra="blackboard: {grasp: null}\n")
-        runs[width] = (run_task(t, observers=[watch]), watch)
+    for width in (0.077, 0.076):
+        runs[width] = run_box_place(write_task, width, steps)
     r, watch = runs[0.077]
     assert r["exit_code"] == 1 and reasons(r) == [("place", "TIMEOUT")], r["failure"]
     assert r["failure"]["node"] == "tree.sequence[3].place"
     m = r["failure"]["message"]
-    assert m.startswith("the fingers still touch the object after opening (") and m.endswith(" mm)"), m
+    assert m.startswith("the fingers still touch the object after opening (") and m.endswith(" N)"), m
     assert float(m.split("(")[1].split(" mm")[0]) > 79.5 and watch.width_m > 0.0795  # fully open
+    nearest_mm = float(m.split("nearest finger point ")[1].split(" mm")[0])
+    assert 0.0 < nearest_mm <= 0.5 and m.endswith(" mm from it, 0.0 N)"), m
     assert watch.left == watch.right == {"box"}
     # Every finger point within the touch distance of the box, none pushing.
     assert {link for link, _, _ in watch.points} == {9, 10}
     assert all(0.0 < d < 0.0005 and f == 0.0 for _, d, f in watch.points), watch.points
+    assert abs(min(d for _, d, _ in watch.points) * 1000 - nearest_mm) < 0.01
     b = r["objects"]["box"]  # set down upright where it was picked up
     assert abs(b["position_m"][2] - b["initial_position_m"][2]) < 0.002 and tilt_deg(b) < 1
     assert not r["safety"]["estop"]
-    r, watch = runs[0.07]
+    r, watch = runs[0.076]
     assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
-    assert watch.left == watch.right == set() and watch.points == []
+    # pybullet still reports both pads as contact points with the box: beyond the touch distance,
+    # within its contact margin, and with no force.
+    assert watch.left == watch.right == {"box"}
+    assert {link for link, _, _ in watch.points} == {9, 10}
+    assert all(0.0005 < d < 0.002 and f == 0.0 for _, d, f in watch.points), watch.points
+    b = r["objects"]["box"]
+    assert abs(b["position_m"][2] - b["initial_position_m"][2]) < 0.002 and tilt_deg(b) < 1
+    assert not r["safety"]["estop"]
+
+
+def run_box_place(write_task, width: float, steps: str):
+    """Pick a box ``width`` m across (5 x ``width`` x 10 cm, 0.2 kg) with a top grasp across its
+    width and run ``steps``; returns (report, _FingerPoints watch)."""
+    box = ("{name: box, category: box, shape: box, size_m: [0.05, %s, 0.1], mass_kg: 0.2, "
+           "position_m: [0.5, 0.0]}") % width
+    # Fingers closing along world y, across the box's width.
+    grasp = Grasp((0.5, 0.0, 0.695), tuple(top_down_quat(math.pi / 2)), width, (0, 0, -1.0), 1.0, "top", "box",
+                  meta={"object_in_tcp_m": (0.0, 0.0, 0.07), "support_z_m": 0.625})
+    watch = _FingerPoints(grasp, "box")
+    t = task(write_task, scene(write_task, box), steps, extra="blackboard: {grasp: null}\n")
+    return run_task(t, observers=[watch]), watch
+
+
+def test_place_no_place_when_the_opening_asked_for_would_not_clear_the_box(write_task):
+    """A 70 mm box held with 20 N (the fingers at 70.9 mm, each pad 0.68 mm into it), to be placed
+    with open_width_m 65 mm: opening to that would squeeze it with the full 40 N grip (measured
+    before the refusal: 2 s at 40 N, 69.6 mm, then "the fingers still touch the object after
+    opening"). place refuses before moving (NO_PLACE): the box stays in the hand as it was held.
+    Each pad moves by half of the change of the opening, so it needs more than 73.2 mm to end more
+    than 0.5 mm off the box (measured without the refusal: at 73.0 mm the pads ended 0.37 mm away
+    and it timed out); with open_width_m 73.5 mm the box is set down and left."""
+    steps = """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.05}
+        - place:         {grasp: "{grasp}", open_width_m: %s}
+        """
+    runs = {ow: run_box_place(write_task, 0.07, steps % ow) for ow in (0.065, 0.0735)}
+    r, watch = runs[0.065]
+    assert r["exit_code"] == 1 and reasons(r) == [("place", "NO_PLACE")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[3].place"
+    m = r["failure"]["message"]
+    assert m.startswith("the fingers are at ") and " mm on box; open_width_m 65.0 mm would not open them off it " \
+        "(more than " in m and m.endswith(" mm would)"), m
+    held_mm = float(m.split("the fingers are at ")[1].split(" mm")[0])
+    need_mm = float(m.split("(more than ")[1].split(" mm")[0])
+    assert abs(held_mm - watch.width_m * 1000) < 0.1 and 70.0 < held_mm < 71.5
+    assert 73.0 < need_mm < 73.5
+    # Not squeezed: the fingers hold it with the 20 N of close_gripper, not the 40 N of a release.
+    assert watch.left == watch.right == {"box"}
+    assert all(abs(f - 20.0) < 0.5 for f in watch.finger_forces_n), watch.finger_forces_n
+    b = r["objects"]["box"]  # still up where the lift left it: not lowered
+    assert abs(b["position_m"][2] - b["initial_position_m"][2] - 0.05) < 0.003
+    r, watch = runs[0.0735]
+    assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
+    assert all(d > 0.0005 and f == 0.0 for _, d, f in watch.points), watch.points
     b = r["objects"]["box"]
     assert abs(b["position_m"][2] - b["initial_position_m"][2]) < 0.002 and tilt_deg(b) < 1

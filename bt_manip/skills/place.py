@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pybullet as p
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
+from ..plant.panda import FINGER_JOINTS, FINGER_MAX_M
+from ..safety.monitor import TOUCH_DISTANCE_M
 from ..spec.base import BBReadOf, NodeSpec
 from .base import Skill
 from .carry import object_bottom, tcp_for_object
@@ -44,6 +47,24 @@ HAND_MASS_KG = 1.01
 #: Time (s) the commanded speed must stay constant before the contact baseline is taken: the
 #: servo's transient after a speed change (measured: the wrist force settles within 0.04 s).
 STEADY_S = 0.05
+#: A finger contact point with more normal force than this (N) is touching, whatever its distance.
+#: pybullet reports points within the contact margin at a positive distance too, pressing on nothing
+#: (measured on fully open fingers beside a 76 mm box: pads 0.83 and 0.92 mm away, 0.0 N); a point
+#: counts as touching, as for the safety monitor, only within TOUCH_DISTANCE_M (0.5 mm) or with a force.
+TOUCH_FORCE_N = 0.01
+#: The gripper's full opening (m).
+STROKE_M = 2 * FINGER_MAX_M
+
+
+def finger_touch(plant, body: int) -> tuple[float, float] | None:
+    """(nearest distance m, total normal force N) of the finger points that touch ``body`` (within
+    :data:`TOUCH_DISTANCE_M`, or pressing with more than :data:`TOUCH_FORCE_N`); None when none does."""
+    pts = [pt for link in FINGER_JOINTS for pt in p.getContactPoints(
+        bodyA=plant.robot, bodyB=body, linkIndexA=link, physicsClientId=plant.client)]
+    touch = [pt for pt in pts if pt[8] <= TOUCH_DISTANCE_M or pt[9] > TOUCH_FORCE_N]
+    if not touch:
+        return None
+    return min(float(pt[8]) for pt in touch), sum(float(pt[9]) for pt in touch)
 
 
 class ContactWatch:
@@ -125,10 +146,14 @@ class Place(Skill):
     Contact is felt through the wrist force/torque sensor (checked at every physics step): at the
     first rise of the upward force by ``contact_force_n`` the descent stops where the hand is. If
     the object's bottom gets ``max_below_m`` below the expected surface without contact, it is
-    released there. SUCCESS when the gripper is open and no longer touches the object; FAILURE with
-    ``SLIPPED`` when the object leaves the fingers before it is down, ``IK_UNREACHABLE`` when the
-    lowest pose is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` after
-    ``timeout_s``; RUNNING while lowering and releasing.
+    released there. SUCCESS when the gripper is open and no finger touches the object any more
+    (as for the safety monitor: no finger point within 0.5 mm of it or pressing on it); FAILURE with
+    ``SLIPPED`` when nothing is held or the object leaves the fingers before it is down,
+    ``NO_PLACE`` when opening to ``open_width_m`` (narrower than the full stroke) would leave the
+    pads on the held object (refused before moving: an opening narrower than the object squeezes
+    it instead), ``IK_UNREACHABLE`` when the lowest pose is out of reach,
+    ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` after ``timeout_s`` or when the fingers
+    still touch the object 2 s into the release; RUNNING while lowering and releasing.
     """
 
     def start(self) -> None:
@@ -152,6 +177,15 @@ class Place(Skill):
         self.held = self.plant.grasped_body()
         self.watch: ContactWatch | None = None
         self.state = "refuse" if self.held is None else "fast"
+        if self.state == "fast":
+            self.held_width = arm.gripper_width()
+            self.open_needed_m = self.held_width + 2.0 * (TOUCH_DISTANCE_M - self._deepest_pad())
+            if self.spec.open_width_m <= self.open_needed_m and self.spec.open_width_m < STROKE_M - 1e-9:
+                # Opening to this would keep the pads on the object (one narrower than it squeezes
+                # it with the full grip force) and time out. At the full stroke there is no wider
+                # opening to ask for: the object is set down and released as far as it goes.
+                self.state = "narrow"
+                return
         ok, _ = arm.reachable(self.lowest, orn)
         if self.state != "refuse" and not ok:
             self.state = "unreachable"
@@ -160,6 +194,17 @@ class Place(Skill):
         if self.state == "fast":
             self.motion = arm.move_to(self.above, orn, self.spec.approach_speed_mps)
         self.t_state = self.now()
+
+    def _deepest_pad(self) -> float:
+        """The held object's distance (m, negative inside) from the finger pad that is deepest in it:
+        each pad moves by half of a change of the opening, so the release clears the object when
+        half of (open_width_m - the opening now) is more than TOUCH_DISTANCE_M beyond this."""
+        pl = self.plant
+        per_pad = []
+        for link in FINGER_JOINTS:
+            pts = p.getContactPoints(bodyA=pl.robot, bodyB=self.held, linkIndexA=link, physicsClientId=pl.client)
+            per_pad.append(min((float(pt[8]) for pt in pts), default=0.0))
+        return min(per_pad)
 
     def _unhook(self) -> None:
         if self.watch is not None and self.watch in self.plant.step_hooks:
@@ -187,6 +232,12 @@ class Place(Skill):
         arm = self.plant.arm
         if self.state == "refuse":
             return self.fail("SLIPPED", "nothing is held between the fingers")
+        if self.state == "narrow":
+            need = (f"more than {self.open_needed_m * 1000:.1f} mm would" if self.open_needed_m < STROKE_M else
+                    f"it takes more than {self.open_needed_m * 1000:.1f} mm, beyond the {STROKE_M * 1000:.0f} mm stroke")
+            return self.fail("NO_PLACE", f"the fingers are at {self.held_width * 1000:.1f} mm on "
+                             f"{self.plant.body_name(self.held)}; open_width_m {self.spec.open_width_m * 1000:.1f} mm "
+                             f"would not open them off it ({need})")
         if self.state == "unreachable":
             return self.fail("IK_UNREACHABLE", f"lowest place pose {np.round(self.lowest, 3).tolist()} is out of "
                              f"reach ({self.why})")
@@ -221,16 +272,19 @@ class Place(Skill):
                           f"surface, peak rise {w.peak_n:.1f} N (unfiltered, per step)")
         if self.state == "release":
             width = arm.gripper_width()
-            left, right = self.plant.finger_contacts()
-            touching = self.held in left or self.held in right
+            touch = finger_touch(self.plant, self.held)
             self.feedback_message = f"releasing [width {width:.4f}/{self.spec.open_width_m:.3f} m; {self.release_why}]"
-            if not touching and width >= self.spec.open_width_m - 0.01:
+            if touch is None and width >= self.spec.open_width_m - 0.01:
                 self._unhook()
                 self.feedback_message = f"placed [{self.release_why}]"
                 return Status.SUCCESS
             if self.now() - self.t_state > 2.0:
                 self.cancel()
-                return self.fail("TIMEOUT", f"the fingers still touch the object after opening ({width * 1000:.1f} mm)")
+                if touch is None:
+                    return self.fail("TIMEOUT", f"the fingers did not open: {width * 1000:.1f} mm of "
+                                     f"{self.spec.open_width_m * 1000:.1f} mm after 2 s")
+                return self.fail("TIMEOUT", f"the fingers still touch the object after opening ({width * 1000:.1f} mm; "
+                                 f"nearest finger point {touch[0] * 1000:+.2f} mm from it, {touch[1]:.1f} N)")
             return Status.RUNNING
         bottom = object_bottom(*arm.tcp_pose(), self.grasp)
         rise = w.rise_n if w is not None else 0.0
