@@ -91,10 +91,10 @@ class Handover(Skill):
 
     SUCCESS when the object has left the fingers after a pull and the arm has backed off; FAILURE
     with ``HANDOVER_TIMEOUT`` when nobody pulls within ``timeout_s`` (the object stays in the hand),
-    ``SLIPPED`` when it leaves the fingers before the pull, ``IK_UNREACHABLE`` when the handover pose
-    is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` when the fingers still
-    touch the object 3 s after letting go; RUNNING while carrying, waiting,
-    releasing and backing off.
+    ``SLIPPED`` when it leaves the fingers before the pull, ``IK_UNREACHABLE`` when the handover pose,
+    a pose on the way to it or the back-off pose is out of reach (all checked before moving),
+    ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` when the fingers still touch the object 3 s
+    after letting go; RUNNING while carrying, waiting, releasing and backing off.
     """
 
     def start(self) -> None:
@@ -121,7 +121,10 @@ class Handover(Skill):
         if self.held is None:
             self.failure = ("SLIPPED", "nothing is held between the fingers")
             return
-        for label, p_, o_ in (("carry height", up, orn), ("above the handover pose", across, orn2), ("handover pose", offer, orn2)):
+        # The back-off after the release: from the handover pose, away from the person and 3 cm up.
+        back = offer - self.pull * self.spec.retreat_m + np.array([0.0, 0.0, 0.03])
+        for label, p_, o_ in (("carry height", up, orn), ("above the handover pose", across, orn2), ("handover pose", offer, orn2),
+                              ("back-off pose", back, orn2)):
             ok, _ = arm.reachable(p_, o_)
             if not ok:
                 self.failure = ("IK_UNREACHABLE", f"{label} {np.round(p_, 3).tolist()} is out of reach "
@@ -211,7 +214,7 @@ class Handover(Skill):
                 self._unhook()
                 self._set_hold(False)
                 pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
-                back = pos - self.pull * self.spec.retreat_m + np.array([0, 0, 0.03])
+                back = pos - self.pull * self.spec.retreat_m + np.array([0.0, 0.0, 0.03])
                 self.motion = arm.move_to(back, orn, 0.1)
                 self.state = "retreat"
             elif self.now() - self.t_state > 3.0:
@@ -220,7 +223,8 @@ class Handover(Skill):
             return Status.RUNNING
         if self.state == "retreat":
             if self.motion.state == "failed":
-                return self.fail("TRACKING", "could not back off after the handover")
+                return self.fail("TRACKING", f"could not back off after the handover: TCP did not reach the back-off "
+                                 f"pose (error {self.motion.final_error_m * 1000:.1f} mm)")
             if self.motion.state == "done":
                 self.feedback_message = f"handed over [{self.release_msg}]"
                 return Status.SUCCESS
