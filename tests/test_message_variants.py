@@ -167,6 +167,53 @@ def test_close_gripper_slipped_after_the_grip_settled_when_regripped_too_lightly
 
 
 
+def test_close_gripper_slid_out_before_the_grip_settled_or_squeezed_out_while_closing(write_task):
+    """Two ways an object between the fingers is lost before the grip settles, told apart by how far
+    the fingers closed while both touched it. The 0.5 kg cup of the test above, picked with 20 N
+    and lifted 10 cm, gripped again with 1 N (2 N of friction against its 4.9 N weight): as the grip
+    loosens the fingers open to 72 mm on it and it slides down out of them at that opening, onto the
+    table; then they close on air. A slippery cup (friction 0.3) closed on along a chord 28 mm off
+    its axis: both fingers touch it from 61 mm and close on after it for tens of millimetres as the
+    squeeze pushes it out sideways."""
+    cup = ("{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: %s, friction: %s, "
+           "position_m: [0.5, 0.0]}")
+    watch = _Fingers(None)
+    r = run_task(task(write_task, scene(write_task, cup % (0.5, 1.0)), PICK, """\
+        - close_gripper: {max_force_n: 20}
+        - lift:          {height_m: 0.1}
+        - close_gripper: {max_force_n: 1.0, hold_s: 1.0}
+        """), observers=[watch])
+    assert r["exit_code"] == 1 and reasons(r) == [("close_gripper", "SLIPPED")], r["failure"]
+    assert r["failure"]["node"] == "tree.sequence[5].close_gripper"
+    m = r["failure"]["message"]
+    assert m.startswith("cup slid out of the fingers before the grip settled: it left them at "), m
+    left_mm = float(m.split("left them at ")[1].split(" mm")[0])
+    closed_mm = float(m.split("closed on by ")[1].split(" mm")[0])
+    final_mm = float(m.split("then they closed to ")[1].split(" mm")[0])
+    assert 71.0 < left_mm < 73.0 and closed_mm < 2.0  # at the cup's width, not closing on it
+    assert final_mm < 2.0 and abs(watch.width_m * 1000 - final_mm) < 0.5
+    assert watch.left == watch.right == set()
+    c = r["objects"]["cup"]  # dropped onto the table, upright, about where it was picked up
+    assert abs(c["position_m"][2] - c["initial_position_m"][2]) < 0.003 and tilt_deg(c) < 5
+    assert np.linalg.norm(np.subtract(c["position_m"][:2], c["initial_position_m"][:2])) < 0.005
+
+    grasp = Grasp((0.5, 0.028, 0.695), tuple(top_down_quat(0.0)), 0.07, (0, 0, -1.0), 1.0, "top", "cup")
+    watch = _Fingers(grasp)
+    r = run_task(task(write_task, scene(write_task, cup % (0.2, 0.3)), """\
+        - approach:      {grasp: "{grasp}", standoff_m: 0.08}
+        - close_gripper: {max_force_n: 20}
+        """, extra="blackboard: {grasp: null}\n"), observers=[watch])
+    assert r["exit_code"] == 1 and reasons(r) == [("close_gripper", "SLIPPED")], r["failure"]
+    m = r["failure"]["message"]
+    assert m.startswith("cup was squeezed out from between the fingers: they closed on by "), m
+    closed_mm = float(m.split("closed on by ")[1].split(" mm")[0])
+    w0, w1 = (float(v) for v in m.split("(")[1].split(" mm)")[0].split(" -> "))
+    assert closed_mm > 10.0 and abs(w0 - w1 - closed_mm) < 0.11 and w0 < 70.0  # the chord is narrower than the cup
+    assert float(m.split("then to ")[1].split(" mm")[0]) < 2.0 and watch.width_m < 0.002
+    c = r["objects"]["cup"]  # pushed aside, away from the fingers' closing line
+    assert np.linalg.norm(np.subtract(c["position_m"][:2], c["initial_position_m"][:2])) > 0.01
+
+
 def test_close_gripper_slipped_squeezing_out_when_a_ball_is_regripped_too_lightly(write_task):
     """A 0.5 kg ball (pybullet_data's sphere_small, 60 mm), picked at its equator with 3 N and lifted
     10 cm, is gripped again with 2.3 N: the pads' friction is just under its weight. It barely moves

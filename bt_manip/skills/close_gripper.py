@@ -81,6 +81,10 @@ class CloseGripper(Skill):
         self.hold_width = 0.0
         self.hold_t0 = 0.0
         self.touched: int | None = None  # body both fingers touched at some point while closing
+        # The opening while both fingers last touched it, and the widest while they did: an object
+        # squeezed out is between both fingers as they close on after it; one that slides out (under
+        # its weight, in a grip too light for it) leaves them at the opening they touched it at.
+        self.touched_width = self.touched_widest = 0.0
 
     def poll(self) -> Status:
         arm = self.plant.arm
@@ -110,11 +114,20 @@ class CloseGripper(Skill):
             return Status.RUNNING
         self.feedback_message = f"closing [grip {grip:.1f}/{self.force_n:.1f} N, width {width:.4f} m]"
         if body is not None:
-            self.touched = body
+            if body != self.touched:
+                self.touched, self.touched_widest = body, width
+            self.touched_width, self.touched_widest = width, max(self.touched_widest, width)
         if width <= self.spec.min_width_m:
             if self.touched is not None:
-                return self.fail("SLIPPED", f"{self.plant.body_name(self.touched)} was between the fingers and "
-                                 f"squeezed out (closed to {width * 1000:.1f} mm)")
+                name = self.plant.body_name(self.touched)
+                closed_on = self.touched_widest - self.touched_width
+                if closed_on > self.spec.slip_width_m:
+                    return self.fail("SLIPPED", f"{name} was squeezed out from between the fingers: they closed on "
+                                     f"by {closed_on * 1000:.1f} mm while both touched it ({self.touched_widest * 1000:.1f} "
+                                     f"-> {self.touched_width * 1000:.1f} mm), then to {width * 1000:.1f} mm")
+                return self.fail("SLIPPED", f"{name} slid out of the fingers before the grip settled: it left them at "
+                                 f"{self.touched_width * 1000:.1f} mm (closed on by {closed_on * 1000:.1f} mm while "
+                                 f"both touched it), then they closed to {width * 1000:.1f} mm")
             return self.fail("NO_CONTACT", f"closed to {width * 1000:.1f} mm without holding an object")
         if not self.squeezing:
             if self.active_now() - self.t0 > self.spec.timeout_s:
