@@ -305,3 +305,15 @@ def write_report(report: dict, path: str | Path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(report, indent=2, default=str) + "\n", encoding="utf-8")
+
+
+def ticks_text(report: dict) -> str:
+    """``172 ticks``; for a run that ended inside a tick, the tick it ended in (``failed in tick 1``:
+    the first tick raised), and for one that raised between ticks, how many had completed."""
+    n, during = report["ticks"], report.get("ended_in_tick")
+    what = {"ERROR": "failed", "INTERRUPTED": "interrupted"}.get(report["status"])
+    if what and during is not None:
+        return f"{what} in tick {during}"
+    if what:
+        return f"{what} after {n} tick{'' if n == 1 else 's'}"
+    return f"{n} tick{'' if n == 1 else 's'}"

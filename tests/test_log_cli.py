@@ -162,6 +162,8 @@ def test_exception_in_a_plugin_is_printed_and_recorded(tmp_path, write_task):
     assert rrd.node_statuses(5)["tree.sequence[1].boom"] == "RUNNING"  # raised during tick 6
     assert rrd.node_statuses(6)["tree.sequence[1].boom"] == "EXCEPTION"
     assert "ZeroDivisionError" in rrd.texts("log/events")[-1][2]
+    # The recording's closing line says which tick failed, as bt-run does (it said "5 ticks").
+    assert "FAILED: tree ERROR, exit 1, failed in tick 6, " in rrd.texts("log/events")[-1][2]
 
 
 FIRST_TICK_PLUGIN = PLUGIN.replace("if self.n > 5:", "if self.n > 0:")
@@ -179,7 +181,7 @@ def test_the_tick_that_raised_is_named(tmp_path, write_task):
     rep = json.loads(report.read_text())
     assert (rep["status"], rep["ticks"], rep["ended_in_tick"]) == ("ERROR", 0, 1)
     # raised in its sixth tick (five completed); a run that ends normally counts its ticks
-    from bt_manip.cli.run_cmd import ticks_text
+    from bt_manip.runner import ticks_text
 
     (tmp_path / "boom.py").write_text(PLUGIN)
     rep = run_task(bt_manip.load_task(write_task(text)))

@@ -16,7 +16,7 @@ import threading
 from pathlib import Path
 
 from ..errors import TaskError
-from ..runner import run_task, write_report
+from ..runner import run_task, ticks_text, write_report
 from ..spec.loader import load_task
 from ..views import status_tree
 from .common import check_output
@@ -153,18 +153,6 @@ def _event_summary(events: list[dict]) -> list[str]:
         out.append(f"  {len(evs)} x {kind.replace('_', ' ')} ({cause}), first at t={first['sim_time_s']:.2f} s in "
                    f"{first.get('node') or '-'}: {what}" + (f"; {first['detail']}" if first.get("detail") else ""))
     return out
-
-
-def ticks_text(report: dict) -> str:
-    """``172 ticks``; for a run that ended inside a tick, the tick it ended in (``failed in tick 1``:
-    the first tick raised), and for one that raised between ticks, how many had completed."""
-    n, during = report["ticks"], report.get("ended_in_tick")
-    what = {"ERROR": "failed", "INTERRUPTED": "interrupted"}.get(report["status"])
-    if what and during is not None:
-        return f"{what} in tick {during}"
-    if what:
-        return f"{what} after {n} tick{'' if n == 1 else 's'}"
-    return f"{n} tick{'' if n == 1 else 's'}"
 
 
 def _print_result(report: dict, args) -> None:

@@ -244,7 +244,9 @@ class RerunRecorder:
                 rec.log("log/traceback", rr.TextDocument(trace, media_type="text/plain"))
         fail = report.get("failure")
         verdict = "SUCCESS" if report.get("success") else "FAILED"
-        summary = (f"{verdict}: tree {report['status']}, exit {report['exit_code']}, {report['ticks']} ticks, "
+        from ..runner import ticks_text
+
+        summary = (f"{verdict}: tree {report['status']}, exit {report['exit_code']}, {ticks_text(report)}, "
                    f"{report['sim_time_s']:.2f} s sim")
         if fail:
             summary += f"; failure: {fail.get('node')}: {fail.get('reason')}: {fail.get('message')}"
