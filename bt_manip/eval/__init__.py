@@ -46,7 +46,8 @@ def _progress(total: int, enabled: bool, desc: str):
 
 
 def summarise(rows: list[dict], **header) -> dict:
-    """The evaluation report (its fields: README, "Evaluation at scale") from per-episode rows; ``header`` fields go first."""
+    """The evaluation report (its fields: README, "Evaluation at scale") from per-episode rows;
+    ``header`` fields go first."""
     rows = sorted(rows, key=lambda r: r["seed"])
     n = len(rows)
     ok = sum(1 for r in rows if r["success"])
