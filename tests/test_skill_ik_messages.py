@@ -24,7 +24,7 @@ _IK = re.compile(
     r"(?P<to3>[\d.]+) deg")
 
 
-def ik_errors(message: str, tol_mm: float = 3.0, tol_deg: float = 1.7) -> tuple[str, float, float]:
+def ik_errors(message: str, tol_mm: float = 2.0, tol_deg: float = 1.1) -> tuple[str, float, float]:
     """(which, position error mm, orientation error deg) from an IK_UNREACHABLE message, checking
     that ``which`` ('position', 'orientation' or 'both') names exactly the errors over tolerance."""
     m = _IK.search(message)
@@ -56,7 +56,17 @@ def test_unreachable_why_on_the_arm():
     plant = Plant(load_scene(SIM / "table_cup.yaml"), seed=0)
     try:
         arm = plant.arm
-        assert reach_tolerances() == (0.003, 0.03)
+        # What counts as reachable is what a move settles to: a pose reachable only to 3 mm (the
+        # tolerance before) was planned, and its move could never finish.
+        from bt_manip.grasping.reach import make_reach
+        from bt_manip.plant.panda import Motion
+
+        fields = Motion.__dataclass_fields__
+        assert reach_tolerances() == (fields["pos_tol_m"].default, fields["orn_tol_rad"].default) == (0.002, 0.02)
+        import inspect
+
+        sig = inspect.signature(make_reach).parameters
+        assert (sig["tol_m"].default, sig["tol_rad"].default) == reach_tolerances()
         _, home_orn = arm.tcp_pose()
         # The hand turned 3 rad about its own axis at (0.6, 0, 0.7): the position is reached, the
         # wrist cannot turn that far there.

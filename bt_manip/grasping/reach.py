@@ -20,8 +20,9 @@ def lowest_arm_z(kin, q) -> float:
     return float(min(p.getAABB(kin.body, link, physicsClientId=kin.client)[0][2] for link in ARM_LINKS))
 
 
-def make_reach(arm, support_z: float, margin_m: float = 0.02, tol_m: float = 0.003, tol_rad: float = 0.03):
-    """A ``reach(pos, orn) -> (ok, error_m)`` for planners, seeded at the arm's current angles."""
+def make_reach(arm, support_z: float, margin_m: float = 0.02, tol_m: float = 0.002, tol_rad: float = 0.02):
+    """A ``reach(pos, orn) -> (ok, error_m)`` for planners, seeded at the arm's current angles; the
+    tolerances are those a move settles to (as :meth:`Panda.reachable`)."""
 
     def reach(pos, orn):
         q, perr, oerr = arm.kin.solve(np.asarray(pos, dtype=float), np.asarray(orn, dtype=float), arm.q())

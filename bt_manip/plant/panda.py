@@ -659,8 +659,10 @@ class Panda:
             )
 
     # -- planning helpers ------------------------------------------------------------------
-    def reachable(self, pos, orn, tol_m: float = 0.003, tol_rad: float = 0.03) -> tuple[bool, float]:
-        """Can the TCP reach (pos, orn) within the joint limits? Checked on the kinematic copy."""
+    def reachable(self, pos, orn, tol_m: float = 0.002, tol_rad: float = 0.02) -> tuple[bool, float]:
+        """Can the TCP reach (pos, orn) within the joint limits? Checked on the kinematic copy, to the
+        tolerances a move settles to (:class:`Motion`'s ``pos_tol_m`` and ``orn_tol_rad``): a pose
+        reachable only to 3 mm was accepted, and its move could never finish."""
         _, perr, oerr = self.kin.solve(np.asarray(pos), np.asarray(orn), self.q())
         return (perr <= tol_m and oerr <= tol_rad), perr
 
