@@ -358,17 +358,22 @@ def test_handover_slipped_on_the_way_when_the_cup_catches_on_an_unseen_rail(writ
     assert watch.partner["caught"] and r["objects"]["cup"]["position_m"][1] < -0.8
 
 
-def test_handover_back_off_out_of_reach_refused_and_at_the_edge_of_reach_tracking(write_task):
+def test_handover_back_off_out_of_reach_is_refused_before_moving(write_task):
     """The person stands beside the robot's base and pulls the offered cup towards themselves,
     diagonally back towards the robot's side; the robot is to back off away from the person,
     outward. With retreat_m 0.4 the back-off pose is 0.88 m from the base, past what the arm reaches
-    with the hand pointing down: handover refuses before moving (IK_UNREACHABLE, like its other
-    poses; before, it handed the cup over and then failed to back off). With 0.2835 the back-off
-    pose, 0.80 m out, passes the reach check (IK error within its 3 mm) but the stretched arm
-    settles 2-3 mm short of it, over the 2 mm a move must reach: the back-off fails with TRACKING
-    and its error (measured: retreat_m 0.282 ends 2.0 mm off and succeeds, 0.283 and 0.284 fail
-    with 2.3 and 2.8 mm, 0.285 is refused with an IK error of 3.2 mm). Backing off 0.1 m, it gets
-    there."""
+    with the hand pointing down: handover refuses before moving, with IK_UNREACHABLE, as for its
+    other poses (before, it handed the cup over and then failed to back off, TRACKING, with no
+    error given). Backing off 0.1 m, it gets there.
+
+    This test used to be handover's TRACKING while backing off; with the back-off checked like the
+    other poses, to the tolerance a move settles to, no back-off that passes the check was found to
+    fail: here retreat_m 0.280 ends 2.0 mm off its goal and succeeds and 0.282 is refused (IK error
+    2.2 mm); with the check's former 3 mm, 0.283 and 0.284 passed it and failed with 2.3 and 2.8 mm.
+    A back-off passing 5.5-10 cm from the base's axis (offered at x 0.055-0.1 m, y 0.2 m, pulled
+    along +y, backing off 0.4 m) succeeded; nearer the axis it is refused. A force cannot hold back
+    the empty hand either: by the safety rules an unseen obstacle in the way is a collision stop,
+    and a person near enough to push it, once the handover hold has ended, an e-stop."""
     steps = """\
         - close_gripper: {max_force_n: 20}
         - lift:          {height_m: 0.05}
@@ -377,7 +382,7 @@ def test_handover_back_off_out_of_reach_refused_and_at_the_edge_of_reach_trackin
         """
     partner = PARTNER % ("[-0.6, -1.5, 0.9]", "[-0.7071, -0.7071, 0.0]", 2.0)
     runs = {}
-    for retreat in (0.4, 0.2835, 0.1):
+    for retreat in (0.4, 0.1):
         watch = _Handover("cup")
         s = scene(write_task, CUP % (0.55, -0.2), extra=partner)
         runs[retreat] = (run_task(task(write_task, s, PICK, steps % retreat), observers=[watch]), watch)
@@ -393,21 +398,7 @@ def test_handover_back_off_out_of_reach_refused_and_at_the_edge_of_reach_trackin
     assert watch.touching == (True, True) and watch.partner["state"] == "rest" and not watch.partner["caught"]
     cup = r["objects"]["cup"]
     assert abs(cup["position_m"][2] - cup["initial_position_m"][2] - 0.05) < 0.003
-    r, watch = runs[0.2835]
-    assert r["exit_code"] == 1 and reasons(r) == [("handover", "TRACKING")], r["failure"]
-    assert r["failure"]["node"] == "tree.sequence[5].handover"
-    m = r["failure"]["message"]
-    assert m.startswith("could not back off after the handover: TCP did not reach the back-off pose (error ") and \
-        m.endswith(" mm)"), m
-    err_mm = float(m.split("(error ")[1].split(" mm")[0])
-    # The handover itself worked: released on the pull, the person has the cup.
-    assert watch.partner["caught"] and watch.partner["t_release_s"] is not None
-    assert watch.touching == (False, False)
-    # The goal passes the reach check; the TCP stopped short of it by the error reported, over the
-    # move's 2 mm and within the reach check's 3 mm.
-    assert watch.cmd_reachable and np.linalg.norm(watch.cmd[:2]) > 0.8
-    assert 2.0 < err_mm < 3.0 and abs(np.linalg.norm(watch.tcp - watch.cmd) * 1000 - err_mm) < 0.2
-    assert not r["safety"]["estop"]
+    assert np.linalg.norm(watch.tcp - watch.cmd) < 0.002 and not r["safety"]["estop"]
     r, watch = runs[0.1]
     assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
     assert watch.partner["caught"] and watch.cmd_reachable
