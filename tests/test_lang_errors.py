@@ -124,6 +124,14 @@ CASES = {
          "plan_grasp.object needs an object estimate (ObjectEstimate): use detect_object's `output` key instead "
          "of a value under 'blackboard:'"],
     ),
+    "bb_type_set_value_text_for_grasp": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   '    - set_value: {key: "{g}", value: top}\n'
+                   '    - approach: {grasp: "{g}"}\n'},
+        ["{d}/t.yaml:6:25: tree.sequence[1].approach.grasp: '{{g}}' is set to 'top' (text) by "
+         "tree.sequence[0].set_value; approach.grasp needs one grasp (Grasp) or a ranked list of grasps "
+         "(list[Grasp]): use approach's `chosen` key or plan_grasp's `output` key instead of set_value"],
+    ),
     "criterion_objects_not_in_scene": (
         {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree: success\nsuccess:\n"
                    "  - all_in_container: {container: tray, objects: [bottle, cupp]}\n"},

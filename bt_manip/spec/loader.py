@@ -378,6 +378,14 @@ def _type_mismatch(node: NodeSpec, fname: str, key: str, accepts: tuple[str, ...
         return f": use {' or '.join(makers)}" if makers else ""
 
     for w, wf, t in writers:
+        if (t == "any" and w.kind == "set_value" and all(a in VALUE_TYPES for a in accepts)
+                and not _initial_fits(getattr(w, "value", None), accepts)):
+            # set_value writes whatever its literal is: judged as a value under 'blackboard:' is (a
+            # reader of a plugin's own type is not judged: its values are unknown here).
+            lit = w.value
+            what = _initial_kind(lit) or type(lit).__name__
+            return (f"{shown} is set to {_short(lit)} ({what}) by {w.path}; {reader}{fix(None)} "
+                    "instead of set_value")
         if t == "any" or t in accepts:
             continue
         hint = fix(t)
