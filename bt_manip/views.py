@@ -9,23 +9,39 @@ _MARK = {Status.SUCCESS: "OK ", Status.FAILURE: "FAIL", Status.RUNNING: "RUN ", 
 
 
 def status_tree(root: py_trees.behaviour.Behaviour) -> str:
-    """The tree with each node's final status, feedback, and failure reason."""
+    """The tree with each node's final status, feedback, and failure reason.
+
+    A node that its parent's last pass did not reach (the children after the one a finished
+    sequence or selector stopped at) keeps, in py_trees, the status of an earlier pass: it is shown
+    as not run, with that status as ``(earlier: ...)``, so a retried selector's unused fallback does
+    not read as a failure of the successful run.
+    """
     lines: list[str] = []
 
-    def visit(node, depth):
+    def visit(node, depth, stale):
         kind = getattr(node, "bt_kind", type(node).__name__)
         label = node.name if node.name == kind else f"{node.name} ({kind})"
-        line = f"[{_MARK.get(node.status, '?')}] {'  ' * depth}{label}"
         reason = getattr(node, "reason", None)
+        what = ""
         if node.status == Status.FAILURE and reason:
-            line += f"  <- {reason}"
+            what += f"  <- {reason}"
         if node.feedback_message:
-            line += f"  | {node.feedback_message}"
+            what += f"  | {node.feedback_message}"
+        if stale and node.status != Status.INVALID:
+            was = " ".join([_MARK[node.status].strip()] + [w.strip() for w in what.split("  ") if w.strip()])
+            line = f"[{_MARK[Status.INVALID]}] {'  ' * depth}{label}  (earlier: {was})"
+        else:
+            line = f"[{_MARK.get(node.status, '?')}] {'  ' * depth}{label}{what}"
         lines.append(line)
-        for c in node.children:
-            visit(c, depth + 1)
+        current = getattr(node, "current_child", None)
+        reached = len(node.children)
+        if (not stale and current in node.children and node.status in (Status.SUCCESS, Status.FAILURE)
+                and isinstance(node, (py_trees.composites.Sequence, py_trees.composites.Selector))):
+            reached = node.children.index(current) + 1
+        for i, c in enumerate(node.children):
+            visit(c, depth + 1, stale or i >= reached)
 
-    visit(root, 0)
+    visit(root, 0, False)
     return "\n".join(lines)
 
 

@@ -74,3 +74,30 @@ def test_motion_leaves_are_wrapped_in_safety(write_task):
     seq = tree.root
     assert [c.bt_kind for c in seq.children] == ["detect_object", "safety"]
     assert seq.children[1].children[0].bt_kind == "lift"
+
+
+def test_final_tree_shows_nodes_the_last_pass_did_not_reach_as_not_run():
+    """py_trees keeps the status of an earlier pass on a child that the last pass did not reach
+    (a retried selector's fallback that failed the first time: the run succeeded, yet the fallback
+    was printed [FAIL] with its failure reason); the final tree shows it as not
+    run, its old status in brackets, and the reached ones as they are."""
+    import py_trees
+    from py_trees.common import Status
+
+    from bt_manip.views import status_tree
+
+    flaky = py_trees.behaviours.StatusQueue("flaky", queue=[Status.FAILURE], eventually=Status.SUCCESS)
+    fallback = py_trees.behaviours.Failure("fallback")
+    from bt_manip.control.composites import ReasonSelector
+
+    # The selector of a task's `selector: {on_failure: [...]}`.
+    sel = ReasonSelector("sel", memory=True, children=[flaky, fallback], reasons=("FAILURE",))
+    sel.tick_once()  # first pass: flaky fails, the fallback fails too
+    assert (sel.status, fallback.status) == (Status.FAILURE, Status.FAILURE)
+    sel.tick_once()  # second pass (as a retry ticks it): flaky succeeds; the fallback keeps FAILURE
+    assert (sel.status, fallback.status) == (Status.SUCCESS, Status.FAILURE)
+    assert status_tree(sel).splitlines() == [
+        "[OK ] sel (ReasonSelector)  | child 1/2 success",
+        "[OK ]   flaky (StatusQueue)",
+        "[ -  ]   fallback (Failure)  (earlier: FAIL | failure)",
+    ]
