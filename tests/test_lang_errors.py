@@ -132,6 +132,15 @@ CASES = {
          "tree.sequence[0].set_value; approach.grasp needs one grasp (Grasp) or a ranked list of grasps "
          "(list[Grasp]): use approach's `chosen` key or plan_grasp's `output` key instead of set_value"],
     ),
+    "bb_type_for_each_item_of_grasps": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   '    - detect_object: {target: cup, output: "{cup}"}\n'
+                   '    - plan_grasp: {object: "{cup}", output: "{grasps}"}\n'
+                   '    - for_each: {items: "{grasps}", item: "{g}", child: {plan_grasp: {object: "{g}", output: "{m}"}}}\n'},
+        ["{d}/t.yaml:7:79: tree.sequence[2].for_each.child.plan_grasp.object: '{{g}}' is for_each's grasp (Grasp, "
+         "written by tree.sequence[2].for_each.item); plan_grasp.object needs an object estimate (ObjectEstimate): "
+         "use detect_object's `output` key"],
+    ),
     "criterion_objects_not_in_scene": (
         {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree: success\nsuccess:\n"
                    "  - all_in_container: {container: tray, objects: [bottle, cupp]}\n"},

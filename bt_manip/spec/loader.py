@@ -427,7 +427,15 @@ def check_blackboard(tree: NodeSpec, initial: set[str] | dict[str, Any],
                 out.append(_field_diag(node, fname, message))
         for fname, key in node.bb_writes().items():
             written.add(key)
-            writers.setdefault(key, []).append((node, fname, types.get(fname, ("any",))[0]))
+            t = types.get(fname, ("any",))[0]
+            if node.kind == "for_each" and fname == "item":
+                # The item is one element of the list: list[Grasp] -> Grasp, when every writer of
+                # the list says what it holds.
+                listed = [w[2] for w in writers.get(node.bb_reads().get("items"), [])]
+                inner = {x[5:-1] for x in listed if x.startswith("list[") and x.endswith("]")}
+                if listed and len(inner) == 1 and len(listed) == sum(x.startswith("list[") for x in listed):
+                    t = inner.pop()
+            writers.setdefault(key, []).append((node, fname, t))
     return out
 
 
