@@ -378,6 +378,14 @@ def _type_mismatch(node: NodeSpec, fname: str, key: str, accepts: tuple[str, ...
         return f": use {' or '.join(makers)}" if makers else ""
 
     for w, wf, t in writers:
+        if (t == "any" and w.kind == "set_value" and all(a in VALUE_TYPES for a in accepts)
+                and not _initial_fits(getattr(w, "value", None), accepts)):
+            # set_value writes whatever its literal is: judged as a value under 'blackboard:' is (a
+            # reader of a plugin's own type is not judged: its values are unknown here).
+            lit = w.value
+            what = _initial_kind(lit) or type(lit).__name__
+            return (f"{shown} is set to {_short(lit)} ({what}) by {w.path}; {reader}{fix(None)} "
+                    "instead of set_value")
         if t == "any" or t in accepts:
             continue
         hint = fix(t)
@@ -419,7 +427,15 @@ def check_blackboard(tree: NodeSpec, initial: set[str] | dict[str, Any],
                 out.append(_field_diag(node, fname, message))
         for fname, key in node.bb_writes().items():
             written.add(key)
-            writers.setdefault(key, []).append((node, fname, types.get(fname, ("any",))[0]))
+            t = types.get(fname, ("any",))[0]
+            if node.kind == "for_each" and fname == "item":
+                # The item is one element of the list: list[Grasp] -> Grasp, when every writer of
+                # the list says what it holds.
+                listed = [w[2] for w in writers.get(node.bb_reads().get("items"), [])]
+                inner = {x[5:-1] for x in listed if x.startswith("list[") and x.endswith("]")}
+                if listed and len(inner) == 1 and len(listed) == sum(x.startswith("list[") for x in listed):
+                    t = inner.pop()
+            writers.setdefault(key, []).append((node, fname, t))
     return out
 
 
