@@ -364,3 +364,20 @@ def test_an_object_may_stand_in_a_fixed_tray(write_task):
           - {name: tray, category: tray, shape: urdf, urdf: tray/traybox.urdf, scale: 0.5, fixed: true, footprint_m: 0.17, position_m: [0.45, -0.30]}
           - {name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, position_m: [0.45, -0.30]}
         """, "s.yaml"))
+
+
+@pytest.mark.parametrize("table, field, col, message", [
+    ("{top_height_m: 0.70}", "top_height_m", 23, "its top is at z 0.625 m, the scene's top_height_m is 0.7"),
+    ("{size_m: [2.0, 1.0]}", "size_m", 17, "its top spans x [-0.250, 1.250], y [-0.500, 0.500] m, smaller than the scene's "
+                             "size_m [2.0, 1.0] around position_m (0.5, 0.0)"),
+])
+def test_table_block_must_match_its_urdf(write_task, table, field, col, message):
+    """Objects are placed on, and perceived against, the declared table top: a table block that
+    disagrees with its URDF is an exit-2 error at table.urdf when the plant is built."""
+    write_task(f"scene: s\ntable: {table}\nobjects:\n  - {CUP_AT % ('cup', 0.5, 0.0)}\n", "s.yaml")
+    task = write_task('task: t\nscene: s.yaml\ntree:\n  detect_object: {target: cup, output: "{cup}"}\n', "t.yaml")
+    r = run_cli("run", str(task), "--no-log")
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert f"s.yaml:2:{col}: table.{field}: the table URDF table/table.urdf does not match the table block: " in r.stderr, r.stderr
+    assert message in r.stderr and "set top_height_m and size_m to the URDF's" in r.stderr
+    assert "Traceback" not in r.stderr

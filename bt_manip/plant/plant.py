@@ -165,6 +165,7 @@ class Plant:
         t = self.spec.table
         self.table = p.loadURDF(scene.resolve(t.urdf), t.position_m, useFixedBase=True, physicsClientId=c)
         self.table_top_z = t.top_height_m
+        self._check_table()
         r = self.spec.robot
         self.arm = Panda(c, r.base_position_m, tuple(quat_from_yaw(r.base_yaw_rad)), r.finger_friction)
         self.robot = self.arm.body
@@ -213,6 +214,33 @@ class Plant:
             o.initial_pos, o.initial_orn = pos, orn
 
     # -- building --------------------------------------------------------------------------
+    def _check_table(self) -> None:
+        """The scene's table top (height, extent) must be the URDF's: objects are placed and
+        perceived against the declared top, so a table URDF of another size would drop them to the
+        floor or bury them in it. A TaskError (exit 2) at ``table.urdf`` otherwise."""
+        c, t = self.client, self.spec.table
+        links = range(-1, p.getNumJoints(self.table, physicsClientId=c))
+        boxes = [p.getAABB(self.table, j, physicsClientId=c) for j in links]
+        margin = 0.001  # pybullet pads each AABB by its collision margin
+        top = max(b[1][2] for b in boxes) - margin
+        x0, y0 = (min(b[0][k] for b in boxes) + margin for k in (0, 1))
+        x1, y1 = (max(b[1][k] for b in boxes) - margin for k in (0, 1))
+        hx, hy = t.size_m[0] / 2, t.size_m[1] / 2
+        cx, cy = t.position_m[0], t.position_m[1]
+        wrong, field = [], None
+        if abs(top - t.top_height_m) > 0.005:
+            wrong.append(f"its top is at z {top:.3f} m, the scene's top_height_m is {t.top_height_m}")
+            field = "top_height_m"
+        if x0 > cx - hx + 0.01 or x1 < cx + hx - 0.01 or y0 > cy - hy + 0.01 or y1 < cy + hy - 0.01:
+            wrong.append(f"its top spans x [{x0:.3f}, {x1:.3f}], y [{y0:.3f}, {y1:.3f}] m, smaller than the scene's "
+                         f"size_m {list(t.size_m)} around position_m ({cx}, {cy})")
+            field = field or "size_m"
+        if wrong:
+            p.disconnect(c)  # before the arm exists: close() would need it
+            raise TaskError.at(self.scene.doc.pos(("table", field)), f"table.{field}",
+                               f"the table URDF {t.urdf} does not match the table block: {'; '.join(wrong)}; set "
+                               f"top_height_m and size_m to the URDF's")
+
     def _sample(self, v) -> float:
         if isinstance(v, tuple):
             return float(self.rng.uniform(v[0], v[1]))
