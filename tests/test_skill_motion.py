@@ -192,3 +192,49 @@ def test_move_home_does_not_swing_down_from_over_the_tray(write_task):
     with Plant(load_scene(SIM / "table_clear.yaml"), seed=3) as plant:
         home_z = plant.arm.kin.fk(np.array(Q_HOME))[0][2]
     assert abs(probe.z[-1] - home_z) < 0.01
+
+
+class _HighestCup:
+    """Observer: the highest the cup's bottom got during the run (m)."""
+
+    def __init__(self):
+        self.z = -math.inf
+
+    def on_start(self, run) -> None:
+        pass
+
+    def on_tick(self, run) -> None:
+        self.z = max(self.z, float(run.plant.true_pose("cup")[0][2]) - 0.05)
+
+    def on_end(self, run, report) -> None:
+        pass
+
+
+@pytest.mark.parametrize("bottle", [True, False])
+def test_transport_carries_over_what_the_camera_saw_in_the_way(write_task, bottle):
+    """A 22 cm bottle stands between the cup and where it goes: transport raises its carry height
+    so the cup passes 3 cm over the bottle's top as the camera saw it (the default 10 cm carry
+    height hit it: a collision e-stop, or, carried higher, a toppled bottle); with no bottle it
+    carries at the default height."""
+    objects = ["{name: cup, category: cup, shape: cylinder, radius_m: 0.035, height_m: 0.1, mass_kg: 0.2, "
+               "position_m: [0.5, 0.15]}"]
+    if bottle:
+        objects.append("{name: bottle, category: bottle, shape: cylinder, radius_m: 0.03, height_m: 0.22, "
+                       "mass_kg: 0.4, position_m: [0.5, 0.0]}")
+    scene = write_task("scene: s\nobjects:\n" + "".join(f"  - {o}\n" for o in objects), "scene.yaml")
+    spec = task(write_task, scene, PICK, """\
+        - transport: {grasp: "{grasp}", position_m: [0.5, -0.15]}
+        - place: {grasp: "{grasp}"}
+        """)
+    seen = _HighestCup()
+    r = run_task(spec, observers=[seen])
+    assert r["exit_code"] == 0 and not r["safety"]["estop"], r["failure"]
+    cup = r["objects"]["cup"]["position_m"]
+    assert abs(cup[0] - 0.5) < 0.005 and abs(cup[1] + 0.15) < 0.005 and tilt(r, "cup") < 2
+    top = 0.625 + 0.22
+    if bottle:
+        b = r["objects"]["bottle"]
+        assert math.dist(b["position_m"][:2], (0.5, 0.0)) < 0.002 and tilt(r, "bottle") < 1, b
+        assert top + 0.025 < seen.z < top + 0.04, seen.z  # 3 cm over the top the camera saw
+    else:
+        assert abs(seen.z - (0.625 + 0.10)) < 0.01, seen.z  # the default carry height

@@ -8,11 +8,17 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
+from ..perception.points import backproject
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..spec.base import AngleRad, BBReadOf, NodeSpec, WorldM
 from .carry import object_bottom, object_yaw, tcp_for_object, wrap
 from .motion import MotionSkill
 from .types import Grasp, PlaceTarget
+
+#: Gap kept between the held object's bottom and the tallest thing seen under its way across (m).
+CLEARANCE_M = 0.03
+#: Width added either side of the held object's footprint to the corridor it sweeps across (m).
+CORRIDOR_MARGIN_M = 0.03
 
 
 class TransportSpec(NodeSpec):
@@ -39,7 +45,10 @@ class TransportSpec(NodeSpec):
 
 class Transport(MotionSkill):
     """Up to the carry height, across to above the target (turning about the vertical only), down
-    to ``hover_m`` above the target surface.
+    to ``hover_m`` above the target surface. The carry height is raised, when needed, so that the
+    held object passes :data:`CLEARANCE_M` over the tallest thing the camera saw in its way (the
+    corridor its footprint sweeps, :data:`CORRIDOR_MARGIN_M` wider either side; the latest frame,
+    objects the camera does not label left out).
 
     SUCCESS when the object hovers above the target and is still between the fingers; FAILURE with
     ``SLIPPED`` when it leaves the fingers on the way, ``IK_UNREACHABLE`` when a waypoint is out of
@@ -73,19 +82,58 @@ class Transport(MotionSkill):
         carry_z = max(bottom[2], max(start_surface, surface) + self.spec.carry_height_m)
         if self.spec.target is not None:  # clear what is already in the container, too
             carry_z = max(carry_z, float(t.meta.get("obstacle_top_z_m", surface)) + 0.03)
+        self.held = self.plant.grasped_body()
+        self.cleared = None
+        over = self._tallest_on_the_way(bottom[:2], xy, float(g.meta.get("object_radius_m", g.width_m / 2)))
+        if over is not None and over[0] + CLEARANCE_M > carry_z:
+            carry_z = over[0] + CLEARANCE_M
+            self.cleared = over
         up, _ = tcp_for_object([bottom[0], bottom[1], carry_z], orn, g)
         across, orn2 = tcp_for_object([xy[0], xy[1], carry_z], orn, g, dyaw)
         down, _ = tcp_for_object([xy[0], xy[1], surface + self.spec.hover_m], orn, g, dyaw)
-        self.held = self.plant.grasped_body()
         if self.held is None:
             self.refuse("SLIPPED", "nothing is held between the fingers")
             return
         for label, p_, o_ in (("carry height", up, orn), ("above target", across, orn2), ("hover", down, orn2)):
             if not self.check_reachable(label, p_, o_):
                 return
-        self.phases = [("up to carry height", up, orn, self.spec.vertical_speed_mps),
+        rise = "up to carry height"
+        if self.cleared is not None:
+            rise += f" (over {self.cleared[1]}, seen up to z {self.cleared[0]:.3f} m)"
+        self.phases = [(rise, up, orn, self.spec.vertical_speed_mps),
                        ("across", across, orn2, self.spec.speed_mps),
                        ("down to hover", down, orn2, self.spec.vertical_speed_mps)]
+
+    def _tallest_on_the_way(self, start_xy, goal_xy, radius_m: float):
+        """(top z, name) of the tallest thing the camera saw in the corridor the held object sweeps
+        from ``start_xy`` to ``goal_xy`` (its footprint radius plus :data:`CORRIDOR_MARGIN_M` either
+        side), or None. From the latest camera frame (the one detect_object took; one is taken if
+        there is none), leaving out the robot, the held object, the table and people (people are
+        the separation monitor's). The frame may be older than the carry: what moved since is not
+        seen."""
+        frame = self.plant.last_frame if self.plant.last_frame is not None else self.plant.capture()
+        skip = {i for i, (_, cat) in frame.labels.items() if cat in ("robot", "table", "person")}
+        if self.held is not None:
+            skip.add(self.held)
+        a, b = np.asarray(start_xy, dtype=float), np.asarray(goal_xy, dtype=float)
+        d = b - a
+        best = None
+        for i, (name, _) in frame.labels.items():
+            if i in skip:
+                continue
+            mask = frame.segmentation == i
+            if not mask.any():
+                continue
+            pts = backproject(frame, mask)
+            if len(pts) == 0:
+                continue
+            u = np.clip(((pts[:, :2] - a) @ d) / max(float(d @ d), 1e-12), 0.0, 1.0)
+            near = np.linalg.norm(pts[:, :2] - (a + u[:, None] * d), axis=1) <= radius_m + CORRIDOR_MARGIN_M
+            if near.any():
+                top = float(pts[near, 2].max())
+                if best is None or top > best[0]:
+                    best = (top, name)
+        return best
 
     def _lost(self) -> Status | None:
         if self.plant.grasped_body() != self.held:
