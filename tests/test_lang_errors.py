@@ -92,6 +92,35 @@ CASES = {
         {"t.yaml": 'task: a\ntree:\n  sequence:\n    - check: {key: "{n}", value: 1}\n    - set_value: {key: "{n}", value: 1}\n'},
         ["{d}/t.yaml:4:20: tree.sequence[0].check.key: reads blackboard key '{{n}}' that no earlier node writes"],
     ),
+    "bb_key_unquoted": (
+        # {bottle} unquoted is a YAML mapping: said so once, and the read of the key it was meant to
+        # write is not also reported
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   "    - detect_object: {target: cup, output: {bottle}}\n"
+                   '    - plan_grasp: {object: "{bottle}", output: "{grasps}"}\n'},
+        ['{d}/t.yaml:5:44: tree.sequence[0].detect_object.output: write "{{bottle}}" in quotes: unquoted, YAML '
+         "reads {{bottle}} as a mapping"],
+    ),
+    "bb_key_without_braces": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   "    - detect_object: {target: cup, output: bottle}\n"
+                   '    - plan_grasp: {object: "{bottle}", output: "{grasps}"}\n'
+                   "    - check: {key: grasps, value: 1}\n"},
+        ['{d}/t.yaml:5:44: tree.sequence[0].detect_object.output: a blackboard key is written in braces and '
+         'quotes: "{{bottle}}"',
+         '{d}/t.yaml:6:28: tree.sequence[1].plan_grasp.object: reads blackboard key \'{{bottle}}\' that no earlier '
+         "node writes",
+         '{d}/t.yaml:7:20: tree.sequence[2].check.key: a blackboard key is written in braces and quotes: "{{grasps}}"'],
+    ),
+    "bb_key_param_unquoted": (
+        {"t.yaml": "task: a\nsubtrees:\n  put:\n    params: {out: key}\n    tree: {set_value: {key: $out, value: 1}}\n"
+                   "tree:\n  sequence:\n    - put: {out: {n}}\n    - put: {out: n}\n"
+                   '    - check: {key: "{n}", value: 1}\n'},
+        ['{d}/t.yaml:8:18: tree.sequence[0].put.out: parameter \'out\' of subtree \'put\' is key: write "{{n}}" in '
+         "quotes: unquoted, YAML reads {{n}} as a mapping (declared at {d}/t.yaml:4:14)",
+         '{d}/t.yaml:9:18: tree.sequence[1].put.out: parameter \'out\' of subtree \'put\' is key: a blackboard key '
+         'is written in braces and quotes: "{{n}}" (declared at {d}/t.yaml:4:14)'],
+    ),
     "safety_loosened": (
         {"t.yaml": "task: a\nsafety: {max_tcp_speed_mps: 1.5}\ntree: success\n"},
         ["{d}/t.yaml:2:29: safety.max_tcp_speed_mps: 1.5 loosens the safety limit max_tcp_speed_mps; the largest "

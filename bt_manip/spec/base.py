@@ -96,6 +96,34 @@ def is_bb_ref(value: Any) -> bool:
     return isinstance(value, str) and bool(_BB_REF.match(value))
 
 
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def unquoted_key(value: Any) -> str | None:
+    """The key name of ``{bottle}`` written without quotes, which YAML reads as the mapping
+    ``{'bottle': None}``; None for anything else."""
+    if isinstance(value, dict) and len(value) == 1:
+        (name, inner), = value.items()
+        if inner is None and isinstance(name, str) and _IDENT.match(name):
+            return name
+    return None
+
+
+def bb_ref_hint(value: Any) -> str | None:
+    """How to write a blackboard key, for a value that is not ``"{key}"``; None when the value
+    does not look like an attempt at one (a number, a list, ...)."""
+    name = unquoted_key(value)
+    if name is not None:
+        return f'write "{{{name}}}" in quotes: unquoted, YAML reads {{{name}}} as a mapping'
+    if isinstance(value, str):
+        bare = value.strip().strip("{}\"'").strip()
+        if _IDENT.match(bare):
+            return f'a blackboard key is written in braces and quotes: "{{{bare}}}"'
+        return ('a blackboard key is written in braces and quotes, with a name of letters, digits and _: '
+                f'"{{grasp}}" (got {value!r})')
+    return None
+
+
 class NodeSpec(Spec):
     """Base of every tree node. ``name`` is shown in tree views and logs."""
 

@@ -28,7 +28,7 @@ from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key
+from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
     USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
@@ -125,8 +125,12 @@ class _Parser:
         if isinstance(body, dict):
             fields = model.bb_fields() if model is not None else None
             for k, v in body.items():
-                if isinstance(v, str) and _KEY.match(v) and (fields is None or fields.get(k) == "write"):
+                if fields is not None and fields.get(k) != "write":
+                    continue
+                if isinstance(v, str) and _KEY.match(v):
                     writes.append(src.scope_at(tuple(dpath) + (k,)) + bb_key(v))
+                elif unquoted_key(v) is not None:  # {bottle} without quotes: reported as such
+                    writes.append(src.scope_at(tuple(dpath) + (k,)) + unquoted_key(v))
         b = Broken().placed("?", pos, format_path(ipath))
         b._keys = {"writes": tuple(writes), "children": tuple(children)}
         return b

@@ -42,7 +42,7 @@ from pydantic import Field
 
 from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, DecoratorSpec
+from .base import BB_REF_PATTERN, DecoratorSpec, bb_ref_hint
 from .source import Origin, Src
 
 #: Parameter types and what they accept.
@@ -78,6 +78,8 @@ def type_error(ptype: str, value: Any) -> str | None:
     }[ptype]
     if ok:
         return None
+    if ptype == "key" and bb_ref_hint(value):
+        return bb_ref_hint(value)
     return f"expected {PARAM_TYPES[ptype]} (got {value!r})"
 
 

@@ -12,6 +12,7 @@ from pydantic import BaseModel
 
 from ..errors import Diagnostic, TaskError, did_you_mean, format_path
 from ..yamlpos import Doc, Path_
+from .base import BB_REF_PATTERN, _bb_markers, bb_ref_hint, unquoted_key
 
 if TYPE_CHECKING:  # pragma: no cover
     from .source import Src
@@ -64,12 +65,17 @@ def _unit_hint(field: str, got: Any, limit: Any) -> tuple[str, str]:
     return unit, ""
 
 
-def describe(err: dict, model_fields: list[str] | None = None, n_values: int | None = None) -> str:
+def describe(err: dict, model_fields: list[str] | None = None, n_values: int | None = None,
+             bb_field: bool = False) -> str:
     """A short human message for one pydantic error (``n_values``: how many values a fixed-length
-    list at the error's place takes, when known)."""
+    list at the error's place takes, when known; ``bb_field``: the field holds a blackboard key)."""
     kind = err["type"]
     ctx = err.get("ctx") or {}
     got = err.get("input")
+    if bb_field and kind == "string_type" and unquoted_key(got) is not None:
+        return bb_ref_hint(got)
+    if kind == "string_pattern_mismatch" and ctx.get("pattern") == BB_REF_PATTERN and bb_ref_hint(got):
+        return bb_ref_hint(got)
     if kind == "missing" and isinstance(err["loc"][-1], int):
         n = f"{n_values} values" if n_values else f"at least {err['loc'][-1] + 1} values"
         return f"expected {n} (got {len(got) if isinstance(got, (list, tuple)) else _show(got)}: {_show(got)})"
@@ -139,6 +145,21 @@ def _fields_at(model: type[BaseModel], loc: tuple) -> list[str] | None:
     if isinstance(cur, type) and issubclass(cur, BaseModel):
         return list(cur.model_fields)
     return None
+
+
+def _is_bb_field(model: type[BaseModel], loc: tuple) -> bool:
+    """True when ``loc`` ends at a field that holds a blackboard key (``BBRead``, ``BBWrite``...)."""
+    cur: Any = model
+    info = None
+    for part in loc:
+        if isinstance(cur, type) and issubclass(cur, BaseModel) and isinstance(part, str):
+            info = cur.model_fields.get(part)
+            if info is None:
+                continue
+            cur = _inner_model(info.annotation)
+        else:
+            info = None
+    return info is not None and any(True for _ in _bb_markers(info.metadata, info.annotation))
 
 
 def _tuple_len(model: type[BaseModel], loc: tuple) -> int | None:
@@ -240,7 +261,7 @@ def diagnostics_from(
             shown = shown + (loc[-1],)
         else:
             pos = doc.pos(path)
-        message = describe(err, fields, n_values)
+        message = describe(err, fields, n_values, _is_bb_field(model, loc))
         if isinstance(doc, Src):
             message += doc.note(path)
         out.append(Diagnostic(pos, format_path(shown), message))
