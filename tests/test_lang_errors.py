@@ -54,6 +54,13 @@ CASES = {
         {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
         ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 s (got -1 s)"],
     ),
+    "length_in_cm_or_mm": (
+        # 15 for a height in metres is 15 cm as likely as 15 mm: both readings (a reading above the
+        # limit is left out: test_yaml_errors' 520 for a position within 3 m)
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n    - lift: {{height_m: 15}}\n"},
+        ["{d}/t.yaml:5:24: tree.sequence[0].lift.height_m: must be <= 0.5 m (got 15 m); lengths are in metres: "
+         "15 cm would be 0.15, 15 mm 0.015"],
+    ),
     "missing_scene": (
         {"t.yaml": "task: a\nscene: ../nowhere.yaml\ntree: success\n"},
         ["{d}/t.yaml:2:8: scene: scene file not found: ../nowhere.yaml (tried {p}/nowhere.yaml)"],

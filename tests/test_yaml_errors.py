@@ -169,7 +169,7 @@ def test_cli_bad_flag_exit_2():
 
 
 def test_units_lengths_and_list_sizes_in_messages(write_task):
-    """Range errors name the unit, and a value that looks like millimetres for metres or degrees
+    """Range errors name the unit, and a value that looks like cm or mm for metres or degrees
     for radians says so; a list of the wrong length says how many values the field takes."""
     p = write_task("""\
         task: t
@@ -191,7 +191,7 @@ def test_units_lengths_and_list_sizes_in_messages(write_task):
         "max_grip_force_n = 10.0 N: no skill may close harder, so the plan would count on a grip that never comes; "
         "the largest value allowed is 10.0 N",
         f"{p}:9:24: tree.sequence[3].lift.height_m: must be <= 0.5 m (got 15 m); lengths are in metres: "
-        "15 mm would be 0.015",
+        "15 cm would be 0.15, 15 mm 0.015",
         f"{p}:10:28: tree.sequence[4].retreat.direction: expected 3 values (got 2: [0, 0])",
         f"{p}:11:45: tree.sequence[5].transport.position_m: expected 2 values (got 3: [520, -200, 0])",
         f"{p}:11:70: tree.sequence[5].transport.yaw_rad: must be <= 6.2832 rad (got 90 rad); angles are in "

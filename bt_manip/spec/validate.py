@@ -50,16 +50,22 @@ def _field_name(loc: tuple) -> str:
     return next((str(p) for p in reversed(loc) if isinstance(p, str)), "")
 
 
-def _unit_hint(field: str, got: Any, limit: Any) -> tuple[str, str]:
+def _unit_hint(field: str, got: Any, limit: Any, upper: bool = False) -> tuple[str, str]:
     """(unit, hint) for a value out of range: the unit from the field name's suffix, and a hint
-    when the value looks like millimetres for metres or degrees for radians."""
+    when the value looks like centimetres or millimetres for metres, or degrees for radians
+    (``upper``: ``limit`` is an upper bound; a reading above it is left out)."""
     from ..catalog import unit_of
 
     unit = unit_of(field) or ""
     if not isinstance(got, (int, float)) or isinstance(got, bool) or not isinstance(limit, (int, float)):
         return unit, ""
     if unit == "m" and abs(got) >= 10 * max(abs(limit), 1e-9) and abs(got) >= 2:
-        return unit, f"; lengths are in metres: {got:g} mm would be {got / 1000:g}"
+        # centimetres are as likely as millimetres: both readings, or the one within an upper limit
+        readings = [(u, got / d) for u, d in (("cm", 100), ("mm", 1000))]
+        if upper and any(abs(v) <= abs(limit) for _, v in readings):
+            readings = [(u, v) for u, v in readings if abs(v) <= abs(limit)]
+        text = ", ".join(f"{got:g} {u}{' would be' if i == 0 else ''} {v:g}" for i, (u, v) in enumerate(readings))
+        return unit, f"; lengths are in metres: {text}"
     if unit == "rad" and abs(got) > 6.3:
         return unit, f"; angles are in radians: {got:g} deg would be {math.radians(got):.4g}"
     return unit, ""
@@ -96,7 +102,7 @@ def describe(err: dict, model_fields: list[str] | None = None, n_values: int | N
     }
     if kind in bounds:
         limit = next(iter(ctx.values()))
-        unit, hint = _unit_hint(_field_name(tuple(err["loc"])), got, limit)
+        unit, hint = _unit_hint(_field_name(tuple(err["loc"])), got, limit, kind.startswith("less"))
         u = f" {unit}" if unit else ""
         return f"must be {bounds[kind]} {limit}{u} (got {_show(got)}{u}){hint}"
     if kind in ("int_type", "int_parsing", "int_from_float"):
