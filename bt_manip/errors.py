@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterable, Sequence
 
 
@@ -54,10 +55,31 @@ class TaskError(Exception):
         return cls(Diagnostic(pos, path, message))
 
 
+def close_match(word: str, candidates: Iterable[str]) -> str | None:
+    """The candidate closest to ``word``, or None when nothing is close."""
+    matches = difflib.get_close_matches(str(word), sorted(set(candidates)), n=1, cutoff=0.6)
+    return matches[0] if matches else None
+
+
 def did_you_mean(word: str, candidates: Iterable[str]) -> str:
     """A ' (did you mean 'x'?)' suffix, or '' when nothing is close."""
-    matches = difflib.get_close_matches(str(word), sorted(set(candidates)), n=1, cutoff=0.6)
-    return f" (did you mean '{matches[0]}'?)" if matches else ""
+    match = close_match(word, candidates)
+    return f" (did you mean '{match}'?)" if match else ""
+
+
+def did_you_mean_file(written: str, tried: Path, pattern: str = "*.yaml") -> str:
+    """A did-you-mean suffix for a file that does not exist: the closest name among the files of
+    its directory that match ``pattern``, shown as ``written`` with its last part replaced."""
+    try:
+        names = {p.stem: p.name for p in tried.parent.glob(pattern) if p.is_file()}
+    except OSError:
+        return ""
+    stem = close_match(tried.stem, names)  # by stem: a shared '.yaml' makes any two names close
+    if stem is None:
+        return ""
+    match = names[stem]
+    head, sep, _ = str(written).rpartition("/")
+    return f" (did you mean '{head}{sep}{match}'?)"
 
 
 def format_path(parts: Sequence[str | int]) -> str:

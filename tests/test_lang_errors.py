@@ -65,6 +65,14 @@ CASES = {
         {"t.yaml": "task: a\nscene: ../nowhere.yaml\ntree: success\n"},
         ["{d}/t.yaml:2:8: scene: scene file not found: ../nowhere.yaml (tried {p}/nowhere.yaml)"],
     ),
+    "missing_scene_did_you_mean": (
+        # a misspelt scene file: the closest *.yaml of that directory, as the task would name it
+        {"t.yaml": "task: a\nscene: sim/table_objcts.yaml\ntree: success\n",
+         "sim/table_objects.yaml": (SIM / "table_objects.yaml").read_text(),
+         "sim/table_cup.yaml": (SIM / "table_cup.yaml").read_text()},
+        ["{d}/t.yaml:2:8: scene: scene file not found: sim/table_objcts.yaml (tried {d}/sim/table_objcts.yaml) "
+         "(did you mean 'sim/table_objects.yaml'?)"],
+    ),
     "missing_include": (
         {"t.yaml": "task: a\ninclude: [lib/x.yaml]\ntree: success\n"},
         ["{d}/t.yaml:2:11: include[0]: include file not found: lib/x.yaml (tried {d}/lib/x.yaml)"],
@@ -326,6 +334,11 @@ def test_scene_override_checked_before_anything_runs(command, tmp_path, monkeypa
     assert main(args + ["--scene", str(tmp_path / "nope.yaml")]) == 2
     assert capsys.readouterr().err.splitlines()[-1] == (
         f"error: --scene: scene file not found: {tmp_path / 'nope.yaml'} (tried {tmp_path / 'nope.yaml'})")
+    # a misspelt --scene: the closest scene file of that directory
+    assert main(args + ["--scene", f"{SIM}/table_cpu.yaml"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"error: --scene: scene file not found: {SIM}/table_cpu.yaml (tried {SIM}/table_cpu.yaml) "
+        f"(did you mean '{SIM}/table_cup.yaml'?)")
 
 
 def test_scene_given_to_run_task_checked_as_the_cli_does(tmp_path, capsys):

@@ -24,7 +24,7 @@ from typing import Any
 
 import pydantic
 
-from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
+from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, did_you_mean_file, format_path
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
@@ -525,14 +525,18 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     if isinstance(getattr(header, "scene", None), str):
         scene_path = (path.parent / header.scene).resolve()
         if not scene_path.is_file():
-            errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})").diagnostics[0])
+            hint = did_you_mean_file(header.scene, scene_path)
+            errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})"
+                                                f"{hint}").diagnostics[0])
         elif scene_override is None:
             scene_file = scene_path
     if scene_override is not None:
         scene_label = str(scene_override)
         other = Path(scene_override)
         if not other.is_file():
-            errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} (tried {other.resolve()})"))
+            hint = did_you_mean_file(str(scene_override), other.resolve())
+            errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} "
+                                                      f"(tried {other.resolve()}){hint}"))
         else:
             scene_file = other
     if scene_file is not None:
