@@ -27,6 +27,7 @@ from .builder import RunContext, build_tree, reason_of, setup_tree
 from .errors import TaskError
 from .plant.scene import LoadedScene, load_scene
 from .spec.task import TaskSpec
+from .views import final_tree_lines
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_ESTOP = 0, 1, 2, 3
 
@@ -238,7 +239,8 @@ def make_report(run: Run, timed_out: bool) -> dict:
     ``criteria``), ``ticks`` counts the ticks that completed, and ``ended_in_tick`` is the 1-based
     number of the tick under way when the run ended (status ERROR: a skill or plugin raised in it;
     INTERRUPTED: a second Ctrl-C), None when the run ended between ticks. A run whose first tick
-    raised has ``ticks`` 0 and ``ended_in_tick`` 1."""
+    raised has ``ticks`` 0 and ``ended_in_tick`` 1. ``final_tree`` is the tree with each node's last
+    status, feedback and reason, one line per node, as bt-run prints it (``bt show REPORT.json``)."""
     task, plant, ctx = run.task, run.plant, run.ctx
     criteria = []
     if plant is not None and run.status not in ("ERROR",):
@@ -297,6 +299,7 @@ def make_report(run: Run, timed_out: bool) -> dict:
         "safety": monitor.report() if monitor else {"estop": False, "events": [], "max_tcp_speed_mps": 0.0,
                                                     "peak_force_n": 0.0, "min_human_distance_m": None},
         "objects": _objects(plant),
+        "final_tree": final_tree_lines(run.tree.root, run.error_node) if getattr(run, "tree", None) else [],
         "log": None,
     }
 

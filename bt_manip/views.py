@@ -45,6 +45,19 @@ def status_tree(root: py_trees.behaviour.Behaviour) -> str:
     return "\n".join(lines)
 
 
+def final_tree_lines(root: py_trees.behaviour.Behaviour, error_node: str | None = None) -> list[str]:
+    """:func:`status_tree`'s lines, the node that raised (its tree path) marked ``[EXC ]``: what
+    bt-run prints after a run and the run report keeps as ``final_tree``."""
+    lines = status_tree(root).split("\n")
+    if error_node:  # status_tree prints the nodes depth-first, one line each, like walk()
+        from .log.tree_log import walk
+
+        for i, (nid, *_rest) in enumerate(walk(root)):
+            if nid == error_node and i < len(lines):
+                lines[i] = "[EXC ]" + lines[i][6:].split("  | ")[0] + "  <- EXCEPTION"
+    return lines
+
+
 def tree_dict(node: py_trees.behaviour.Behaviour) -> dict:
     """``{name, kind, motion, path, children}`` for a built tree (Safety wrappers included).
 

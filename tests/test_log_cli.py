@@ -204,3 +204,35 @@ def test_gui_without_a_display_is_exit_2():
     assert r.returncode == 2, r.stdout + r.stderr
     assert "error: --gui: needs a display (DISPLAY is not set); leave out --gui to run headless" in r.stderr
     assert "Traceback" not in r.stderr and "X server" not in r.stderr
+
+
+def test_bt_show_reads_back_a_run_report(tmp_path, write_task):
+    """A failed run is inspected afterwards from its report: `bt show REPORT.json` prints the final
+    tree (each node's last status, reason and feedback) and the outcome; a recording or a report of
+    the wrong kind is an exit-2 error that says what to use."""
+    import shutil
+
+    task = write_task("task: t\ntree:\n  sequence:\n    - success: {}\n    - failure: {reason: NOT_TODAY}\n")
+    report = tmp_path / "r.json"
+    r = run_cli("run", str(task), "--no-log", "--report", str(report))
+    assert r.returncode == 1, r.stdout + r.stderr
+    rep = json.loads(report.read_text())
+    assert rep["final_tree"] == ["[FAIL] sequence", "[OK ]   success  | success",
+                                 "[FAIL]   failure  <- NOT_TODAY  | NOT_TODAY: failure leaf"], rep["final_tree"]
+    shown = run_cli("show", str(report))
+    assert shown.returncode == 0, shown.stderr
+    out = shown.stdout.splitlines()
+    assert out[:3] == rep["final_tree"]
+    assert any(line.startswith("FAILED: t seed 0: tree FAILURE, 1 tick,") for line in out), out
+    assert "failure: tree.sequence[1].failure: NOT_TODAY: failure leaf" in shown.stdout
+    rrd = tmp_path / "x.rrd"
+    rrd.write_bytes(b"RRF2\x00\xe9")
+    bad = run_cli("show", str(rrd))
+    assert bad.returncode == 2 and f"{rrd} is a rerun recording: open it with 'rerun {rrd}'" in bad.stderr
+    other = tmp_path / "o.json"
+    other.write_text('{"a": 1}')
+    bad = run_cli("show", str(other))
+    assert bad.returncode == 2 and "is not a bt_manip run report" in bad.stderr
+    if shutil.which("dot") is None:  # --png without graphviz: the error, and nothing printed before it
+        r = run_cli("show", str(task), "--png", str(tmp_path / "t.png"))
+        assert r.returncode == 2 and r.stdout == "" and "graphviz 'dot' was not found" in r.stderr

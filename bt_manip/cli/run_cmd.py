@@ -18,7 +18,6 @@ from pathlib import Path
 from ..errors import TaskError
 from ..runner import run_task, ticks_text, write_report
 from ..spec.loader import load_task
-from ..views import status_tree
 from .common import check_output
 
 
@@ -104,15 +103,7 @@ class FinalTree:
         pass
 
     def on_end(self, run, report: dict) -> None:
-        lines = status_tree(run.tree.root).split("\n")
-        node = getattr(run, "error_node", None)
-        if node:  # status_tree prints the nodes depth-first, one line each, like walk()
-            from ..log.tree_log import walk
-
-            for i, (nid, *_rest) in enumerate(walk(run.tree.root)):
-                if nid == node and i < len(lines):
-                    lines[i] = "[EXC ]" + lines[i][6:].split("  | ")[0] + "  <- EXCEPTION"
-        self.text = "\n".join(lines)
+        self.text = "\n".join(report["final_tree"])
         if run.error:
             self.text += f"\n\nexception: {run.error}"
             trace = getattr(run, "error_trace", None)
