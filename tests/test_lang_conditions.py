@@ -56,6 +56,16 @@ def test_object_in_gripper_unknown_object_at_load(tmp_path):
                                   "'cup'?); objects: cup")
 
 
+def test_plan_place_unknown_container_lists_the_objects(tmp_path):
+    with pytest.raises(TaskError) as ei:
+        _load(tmp_path, "task: t\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                        '    - detect_object: {target: cup, output: "{cup}"}\n'
+                        '    - plan_place: {container: tary, object: "{cup}", grasp: "{g}", output: "{s}"}\n')
+    msgs = [str(d) for d in ei.value.diagnostics]
+    assert any(m.endswith("tree.sequence[1].plan_place.container: no object 'tary' in the scene; objects: cup")
+               for m in msgs), msgs
+
+
 def test_human_clear_reads_the_monitor(tmp_path):
     spec = _load(tmp_path, "task: t\nscene: {SIM}/table_cup.yaml\ntree: {human_clear: {min_distance_m: 0.5}}\n")
     plant = Plant(load_scene(SIM / "table_cup.yaml"))

@@ -34,7 +34,8 @@ class PlanPlaceSpec(NodeSpec):
             return [("container", "plan_place needs a scene: the task has no 'scene'")]
         if self.container not in task.scene_objects:
             return [("container", f"no object '{self.container}' in the scene"
-                                  f"{did_you_mean(self.container, task.scene_objects)}")]
+                                  f"{did_you_mean(self.container, task.scene_objects)}; objects: "
+                                  f"{', '.join(sorted(task.scene_objects)) or 'none'}")]
         return []
 
 
