@@ -16,6 +16,7 @@ from bt_manip.runner import run_task
 from bt_manip.skills.motion import ik_miss, reach_tolerances, unreachable_why
 
 from .conftest import SIM
+from .test_skill_motion import PutGrasp
 
 _IK = re.compile(
     r"IK position error (?P<p1>[\d.]+) mm, over the tolerance (?P<tp1>[\d.]+) mm; orientation (?P<o1>[\d.]+) deg"
@@ -111,24 +112,6 @@ def test_handover_turned_past_the_wrist_reports_the_orientation(write_task):
     which, mm, deg = ik_errors(f["message"])
     assert which in ("orientation", "both") and deg > 20, f["message"]
     assert math.isfinite(mm) and np.isfinite(deg)
-
-
-class PutGrasp:
-    """Observer that writes a hand-made grasp to the blackboard before the first tick."""
-
-    def __init__(self, grasp):
-        self.grasp = grasp
-
-    def on_start(self, run):
-        import py_trees
-
-        py_trees.blackboard.Blackboard.set(f"{run.ctx.namespace}/g", self.grasp)
-
-    def on_tick(self, run):
-        pass
-
-    def on_end(self, run, report):
-        pass
 
 
 def test_approach_to_a_grasp_the_wrist_cannot_turn_to(write_task):
