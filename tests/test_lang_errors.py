@@ -136,6 +136,34 @@ CASES = {
          '{d}/t.yaml:9:18: tree.sequence[1].put.out: parameter \'out\' of subtree \'put\' is key: a blackboard key '
          'is written in braces and quotes: "{{n}}" (declared at {d}/t.yaml:4:14)'],
     ),
+    "bb_key_local_to_a_subtree_use": (
+        # keys written in a subtree body are local to the use: a read outside says how to pass
+        # them out (a key parameter; or, where one defaults to the key, the argument)
+        {"t.yaml": textwrap.dedent(f"""\
+            task: a
+            scene: {SIM}/table_cup.yaml
+            subtrees:
+              grab:
+                params: {{object: str, chosen: {{type: key, default: "{{grasp}}"}}}}
+                tree:
+                  sequence:
+                    - detect_object: {{target: $object, output: "{{est}}"}}
+                    - plan_grasp: {{object: "{{est}}", output: "{{grasps}}"}}
+                    - approach: {{grasp: "{{grasps}}", chosen: $chosen}}
+            tree:
+              sequence:
+                - grab: {{object: cup}}
+                - approach: {{grasp: "{{grasps}}"}}
+                - transport: {{grasp: "{{grasp}}", position_m: [0.5, 0.1]}}
+            """)},
+        ["{d}/t.yaml:14:25: tree.sequence[1].approach.grasp: reads blackboard key '{{grasps}}' that no earlier node "
+         "writes; '{{grasps}}' is written inside the subtree use tree.sequence[0].grab (grab), where keys are local; "
+         "pass it out with a key parameter (params: {{grasps: {{type: key}}}}, and $grasps for \"{{grasps}}\" in its "
+         "tree) and give the use grasps: \"{{grasps}}\"",
+         "{d}/t.yaml:15:26: tree.sequence[2].transport.grasp: reads blackboard key '{{grasp}}' that no earlier node "
+         "writes; '{{grasp}}' is written inside the subtree use tree.sequence[0].grab (grab), where keys are local "
+         "(the default of its key parameter 'chosen'); give the use chosen: \"{{grasp}}\""],
+    ),
     "safety_loosened": (
         {"t.yaml": "task: a\nsafety: {max_tcp_speed_mps: 1.5}\ntree: success\n"},
         ["{d}/t.yaml:2:29: safety.max_tcp_speed_mps: 1.5 loosens the safety limit max_tcp_speed_mps; the largest "

@@ -92,7 +92,9 @@ def test_a_local_key_is_not_visible_outside(tmp_path):
         """))
     (msg,) = messages(p)
     assert msg == (f"{p}:19:20: tree.sequence[1].check.key: reads blackboard key '{{local}}' that no "
-                   "earlier node writes")
+                   "earlier node writes; '{local}' is written inside the subtree use tree.sequence[0].store (store), "
+                   "where keys are local; pass it out with a key parameter (params: {local: {type: key}}, and "
+                   "$local for \"{local}\" in its tree) and give the use local: \"{local}\"")
 
 
 def test_key_parameters_pass_keys_in(tmp_path):

@@ -115,7 +115,7 @@ def bb_ref_hint(value: Any) -> str | None:
     name = unquoted_key(value)
     if name is not None:
         return f'write "{{{name}}}" in quotes: unquoted, YAML reads {{{name}}} as a mapping'
-    if isinstance(value, str):
+    if isinstance(value, str) and not value.startswith("$"):  # '$p': a parameter, judged as such
         bare = value.strip().strip("{}\"'").strip()
         if _IDENT.match(bare):
             return f'a blackboard key is written in braces and quotes: "{{{bare}}}"'

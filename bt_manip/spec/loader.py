@@ -276,6 +276,7 @@ class _Parser:
         args = {k: v for k, v in body.items() if k not in USE_KEYS}
         spec = SubtreeUseSpec(child=child, subtree=name, args=args, name=body.get("name") or name)
         spec._loc = (src, bd, bi)
+        spec._scope = scope
         return spec.placed("subtree", kind_pos, format_path(bi))
 
     # -- success criteria ------------------------------------------------------------------------
@@ -405,6 +406,36 @@ def _type_mismatch(node: NodeSpec, fname: str, key: str, accepts: tuple[str, ...
     return None
 
 
+def _local_to_a_use(name: str, scope: str, writers: dict[str, list[tuple[NodeSpec, str, str]]],
+                    uses: dict[str, "SubtreeUseSpec"]) -> str:
+    """For a read of key ``name`` (in ``scope``) that nothing wrote: when an earlier subtree use
+    wrote a key of that name, local to the use, how to pass it out; else ''. A use whose key
+    parameter defaults to the key is preferred (giving that argument is the whole fix), then the
+    latest use."""
+    found = []
+    for k, ws in writers.items():
+        rest = k[len(scope):]
+        if not k.startswith(scope) or not rest.endswith("/" + name):
+            continue
+        use = uses.get(scope + rest.split("/", 1)[0] + "/")
+        if use is None:
+            continue
+        w, wf, _ = ws[0]
+        o = None
+        if w._loc is not None and not isinstance(w, Broken):
+            o, _ = w._loc[0].origin(tuple(w._loc[1]) + (wf,))
+        by_default = o is not None and o.how == "default" and o.scope == use._scope
+        found.append((by_default, use.path, use, o))
+    if not found:
+        return ""
+    by_default, _, use, o = next((f for f in reversed(found) if f[0]), found[-1])
+    where = f"; '{{{name}}}' is written inside the subtree use {use.path} ({use.subtree}), where keys are local"
+    if by_default:
+        return f"{where} (the default of its key parameter '{o.param}'); give the use {o.param}: \"{{{name}}}\""
+    return (f"{where}; pass it out with a key parameter (params: {{{name}: {{type: key}}}}, and ${name} for "
+            f"\"{{{name}}}\" in its tree) and give the use {name}: \"{{{name}}}\"")
+
+
 def check_blackboard(tree: NodeSpec, initial: set[str] | dict[str, Any],
                      registry: Registry | None = None) -> list[Diagnostic]:
     """Every key a node reads must be written by an earlier node (depth-first, tick order), and
@@ -413,13 +444,17 @@ def check_blackboard(tree: NodeSpec, initial: set[str] | dict[str, Any],
     values = dict(initial) if isinstance(initial, dict) else {}
     written = set(initial)
     writers: dict[str, list[tuple[NodeSpec, str, str]]] = {}
+    uses: dict[str, SubtreeUseSpec] = {}  # key scope -> the subtree use it is local to
     for node in tree.walk():
+        if isinstance(node, SubtreeUseSpec):
+            uses[node._scope] = node
         types = {} if isinstance(node, Broken) else node.bb_types()
         for fname, key in node.bb_reads().items():
             if key not in written:
                 scope = key.rsplit("/", 1)[0] + "/" if "/" in key else ""
                 local = [k[len(scope):] for k in written if k.startswith(scope) and "/" not in k[len(scope):]]
-                hint = did_you_mean(f"{{{key[len(scope):]}}}", [f"{{{k}}}" for k in local])
+                hint = (_local_to_a_use(key[len(scope):], scope, writers, uses)
+                        or did_you_mean(f"{{{key[len(scope):]}}}", [f"{{{k}}}" for k in local]))
                 out.append(_field_diag(node, fname, f"reads blackboard key {_show_key(node, fname, key)} that no "
                                                     f"earlier node writes{hint}"))
                 continue

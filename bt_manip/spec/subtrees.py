@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import pydantic
-from pydantic import Field
+from pydantic import Field, PrivateAttr
 
 from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
 from ..yamlpos import Doc, Path_, load
@@ -385,3 +385,6 @@ class SubtreeUseSpec(DecoratorSpec):
 
     subtree: str = Field(..., description="Name of the subtree.")
     args: dict[str, Any] = Field(default_factory=dict, description="Parameter values given at the use.")
+
+    #: Key scope of the use's local keys ('pick@1/'), set by the loader.
+    _scope: str = PrivateAttr("")
