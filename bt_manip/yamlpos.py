@@ -3,7 +3,9 @@
 PyYAML's ``compose`` gives a node graph with marks; we turn it into plain Python data ourselves so
 that:
 
-* duplicate keys are an error (PyYAML silently keeps the last one);
+* duplicate keys are an error (PyYAML silently keeps the last one): each one is a diagnostic, the
+  first value is kept, and the rest of the file is still read, so that its other errors are
+  reported with it (``collect=True`` hands them back in :attr:`Doc.errors`);
 * only plain data is built: any tag other than str/int/float/bool/null/map/seq is refused, so
   ``!!python/object`` and friends never construct anything;
 * aliases are expanded under a node budget, so an alias bomb is refused quickly;
@@ -20,7 +22,7 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from .errors import SourcePos, TaskError, format_path
+from .errors import Diagnostic, SourcePos, TaskError, format_path
 
 #: Upper bound on the number of nodes built from one file, aliases expanded. A task tree of a few
 #: hundred nodes is far below it; a "billion laughs" document is far above.
@@ -49,6 +51,8 @@ class Doc:
     data: Any
     marks: dict[Path_, SourcePos] = field(default_factory=dict)
     key_marks: dict[Path_, SourcePos] = field(default_factory=dict)
+    #: Problems that did not stop the reading (duplicate keys), with ``collect=True``.
+    errors: list[Diagnostic] = field(default_factory=list)
 
     def pos(self, path: Path_) -> SourcePos:
         """Position of the value at ``path``, or of its deepest existing ancestor."""
@@ -113,13 +117,13 @@ class _Builder:
                         _pos(self.file, key_node), format_path(path), "mapping keys must be plain scalars"
                     )
                 key = key_node.value
-                if key in out:
+                if key in out:  # reported; the first value is kept and the rest still read
                     first = self.doc.key_marks[path + (key,)]
-                    raise TaskError.at(
-                        _pos(self.file, key_node),
-                        format_path(path + (key,)),
-                        f"duplicate key '{key}' (first defined at line {first.line})",
-                    )
+                    here = _pos(self.file, key_node)
+                    at = f"line {first.line}" + (f", column {first.col}" if first.line == here.line else "")
+                    self.doc.errors.append(Diagnostic(here, format_path(path + (key,)),
+                                                      f"duplicate key '{key}' (first defined at {at})"))
+                    continue
                 self.doc.key_marks[path + (key,)] = _pos(self.file, key_node)
                 out[key] = self.build(value_node, path + (key,))
             return out
@@ -128,8 +132,12 @@ class _Builder:
         return self.constructor.construct_object(node, deep=True)
 
 
-def loads(text: str, file: str = "<string>") -> Doc:
-    """Parse one YAML document from ``text``; raise :class:`TaskError` on any problem."""
+def loads(text: str, file: str = "<string>", *, collect: bool = False) -> Doc:
+    """Parse one YAML document from ``text``; raise :class:`TaskError` on any problem.
+
+    With ``collect``, duplicate keys do not raise: they are in :attr:`Doc.errors` (the first
+    value of each key is kept), for the caller to report with the file's other errors.
+    """
     try:
         nodes = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
     except RecursionError:
@@ -155,12 +163,18 @@ def loads(text: str, file: str = "<string>") -> Doc:
     if len(nodes) > 1:
         raise TaskError.at(_pos(file, nodes[1]), "", "file holds more than one YAML document")
     builder = _Builder(file)
-    builder.doc.data = builder.build(nodes[0], ())
+    try:
+        builder.doc.data = builder.build(nodes[0], ())
+    except TaskError as exc:  # refused: with the duplicate keys found before
+        raise TaskError(builder.doc.errors + exc.diagnostics) from None
+    if builder.doc.errors and not collect:
+        raise TaskError(builder.doc.errors)
     return builder.doc
 
 
-def load(path: str | Path, *, display: str | None = None) -> Doc:
-    """Read and parse ``path``. ``display`` is the name used in messages (default: the path)."""
+def load(path: str | Path, *, display: str | None = None, collect: bool = False) -> Doc:
+    """Read and parse ``path``. ``display`` is the name used in messages (default: the path);
+    ``collect`` as for :func:`loads`."""
     path = Path(path)
     name = display or str(path)
     try:
@@ -169,4 +183,4 @@ def load(path: str | Path, *, display: str | None = None) -> Doc:
         raise TaskError.at(None, "", f"file not found: {path}") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
         raise TaskError.at(None, "", f"cannot read {path}: {exc}") from None
-    return loads(text, name)
+    return loads(text, name, collect=collect)

@@ -17,6 +17,17 @@ CASES = {
         {"t.yaml": "task: a\ntree: success\ntask: b\n"},
         ["{d}/t.yaml:3:1: task: duplicate key 'task' (first defined at line 1)"],
     ),
+    "duplicate_key_with_other_errors": (
+        # a duplicate key is one error among the others of the file (the first value is kept), in
+        # the task and in an included library
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ninclude: [lib.yaml]\ntree:\n  sequence:\n"
+                   "    - lift: {height_m: 0.1, height_m: 0.2}\n    - lfit: {}\n    - up: {}\n",
+         "lib.yaml": "subtrees:\n  up:\n    tree: {lift: {height_m: 0.1}}\n    tree: success\n"},
+        ["{d}/t.yaml:6:29: tree.sequence[0].lift.height_m: duplicate key 'height_m' (first defined at line 6, "
+         "column 14)",
+         "{d}/t.yaml:7:7: tree.sequence[1].lfit: unknown node kind 'lfit' (did you mean 'lift'?)",
+         "{d}/lib.yaml:4:5: subtrees.up.tree: duplicate key 'tree' (first defined at line 3)"],
+    ),
     "unknown_top_key": (
         {"t.yaml": "task: a\ntick_hzz: 10\ntree: success\n"},
         ["{d}/t.yaml:2:1: tick_hzz: unknown key 'tick_hzz' (did you mean 'tick_hz'?)"],

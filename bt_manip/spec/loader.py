@@ -526,14 +526,14 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     against that scene.
     """
     path = Path(path)
-    doc = load(path)
+    doc = load(path, collect=True)
     data = doc.data
     if not isinstance(data, dict):
         raise doc.error((), "the top level of a task file must be a mapping with keys 'task', 'tree', ...")
     if "task" not in data and "tree" not in data and "subtrees" in data:
         raise doc.error((), "this file holds subtrees but no 'task' and 'tree': it is a library for "
                             "'include:', not a task (bt validate checks it as a library)")
-    errors: list[Diagnostic] = []
+    errors: list[Diagnostic] = list(doc.errors)  # duplicate keys: reported with everything else
     header = _header(data, doc, errors)
     registry = _registry_for(registry)
 
@@ -713,10 +713,10 @@ def load_library(path: str | Path, registry: Registry | None = None) -> LibraryS
     Subtree bodies are checked where a task uses them (parameters are substituted first).
     """
     path = Path(path)
-    doc = load(path)
+    doc = load(path, collect=True)
     if not isinstance(doc.data, dict):
         raise doc.error((), "a library file must be a mapping with 'subtrees'")
-    errors: list[Diagnostic] = []
+    errors: list[Diagnostic] = list(doc.errors)
     header = None
     try:
         header = validate(LibraryHeader, doc.data, doc)
@@ -737,7 +737,7 @@ def top_level_keys(path: str | Path) -> set[str]:
     """The top-level keys of a YAML file; empty when it cannot be read or is not a mapping (the
     loaders report why)."""
     try:
-        data = load(Path(path)).data
+        data = load(Path(path), collect=True).data  # a duplicate key does not hide what the file is
     except TaskError:
         return set()
     return set(map(str, data)) if isinstance(data, dict) else set()

@@ -287,10 +287,11 @@ def collect_includes(
             continue
         seen.add(real)
         try:
-            sub = load(target)
+            sub = load(target, collect=True)
         except TaskError as exc:
             errors.extend(exc.diagnostics)
             continue
+        errors.extend(sub.errors)  # duplicate keys; the rest of the file is still checked
         lib.files.append(str(target))
         sdata = sub.data
         if not isinstance(sdata, dict):
