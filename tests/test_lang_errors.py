@@ -175,6 +175,32 @@ CASES = {
          "writes; '{{grasp}}' is written inside the subtree use tree.sequence[0].grab (grab), where keys are local "
          "(the default of its key parameter 'chosen'); give the use chosen: \"{{grasp}}\""],
     ),
+    "subtree_body_errors_with_a_bad_argument": (
+        # a wrong or missing argument does not hide the errors of the subtree's own body: they come
+        # in the same round, once, and what the wrong argument would cause in the body is left out
+        {"t.yaml": textwrap.dedent(f"""\
+            task: a
+            scene: {SIM}/table_cup.yaml
+            subtrees:
+              grab:
+                params: {{object: str, force_n: float}}
+                tree:
+                  sequence:
+                    - detect_objct: {{target: $object, output: "{{est}}"}}
+                    - close_gripper: {{max_force_n: $force_n}}
+                    - detect_object: {{target: $object, output: "{{est}}"}}
+            tree:
+              sequence:
+                - grab: {{object: cup, force_n: strong}}
+                - grab: {{force_n: 20}}
+            """)},
+        ["{d}/t.yaml:8:11: tree.sequence[0].grab.sequence[0].detect_objct: unknown node kind 'detect_objct' (did you "
+         "mean 'detect_object'?) (in subtree 'grab' used at {d}/t.yaml:13:7)",
+         "{d}/t.yaml:13:36: tree.sequence[0].grab.force_n: parameter 'force_n' of subtree 'grab' is float: expected "
+         "a number (got 'strong') (declared at {d}/t.yaml:5:27)",
+         "{d}/t.yaml:14:7: tree.sequence[1].grab: missing required parameter 'object' (str) of subtree 'grab'; "
+         "declared at {d}/t.yaml:5:14"],
+    ),
     "safety_loosened": (
         {"t.yaml": "task: a\nsafety: {max_tcp_speed_mps: 1.5}\ntree: success\n"},
         ["{d}/t.yaml:2:29: safety.max_tcp_speed_mps: 1.5 loosens the safety limit max_tcp_speed_mps; the largest "

@@ -257,6 +257,7 @@ class _Parser:
                 self.add(Diagnostic(kind_pos, format_path(bi), f"missing required parameter '{p.name}' ({p.type}) "
                                     f"of subtree '{name}'; declared at {p.pos}" + src.note(bd)))
         if len(self.errors) > n_errors:
+            self.check_body_alone(name, d, src, bd, bi, kind_pos, body, bindings)
             return self.broken(src, bd, bi, kind_pos, body)
         self.uses[name] = self.uses.get(name, 0) + 1
         scope = f"{src.scope}{name}@{self.uses[name]}/"
@@ -278,6 +279,51 @@ class _Parser:
         spec._loc = (src, bd, bi)
         spec._scope = scope
         return spec.placed("subtree", kind_pos, format_path(bi))
+
+    def check_body_alone(self, name: str, d: Any, src: Src, bd: Path_, bi: Path_, kind_pos: SourcePos,
+                         body: dict, bindings: dict[str, Binding]) -> None:
+        """The errors of subtree ``name``'s body for a use whose arguments are wrong, so that they
+        are reported with the argument errors, not in a later round: the body is parsed with a
+        placeholder for each missing or wrong argument, and what the placeholders cause is left
+        out (the argument's error says it). The result is dropped; the use stays broken."""
+        scope = f"{src.scope}{name}@?/"
+        bindings = dict(bindings)
+        markers, spots, placeholders = [], set(), []
+        for p in d.params.values():
+            if p.name in bindings:
+                continue
+            if p.name not in body and p.has_default:
+                dsrc = Src(d.doc, scope)
+                bindings[p.name] = Binding(p.default, Origin(dsrc, p.default_path, p.name, scope, "default"))
+                continue
+            apath = bd + (p.name,) if p.name in body else bd
+            origin = Origin(src, apath, p.name, src.scope_at(apath), "argument")
+            bindings[p.name] = Binding(None, origin)
+            placeholders.append(origin)
+            markers.append(f"(from parameter '{p.name}' of subtree '{name}' used at {kind_pos};")
+            spots.add(str(src.pos(apath)))
+        errors, seen, uses = self.errors, set(self._seen), dict(self.uses)
+        self.errors = []
+        body_src = Src(d.doc, scope, {}, UseSite(name, kind_pos, format_path(bi)))
+        self.stack.append(name)
+        try:
+            errs: list[Diagnostic] = []
+            tree = substitute(d.tree_data(), d.tree_path, bindings, body_src, body_src.subst, errs, name)
+            self.add_all(errs)
+            # a node that holds a placeholder may fail as a whole (e.g. 'exactly one of ...'): its
+            # own errors are left out too
+            for path, o in body_src.subst.items():
+                if any(o is ph for ph in placeholders):
+                    for n in (1, 2):
+                        if len(path) - n > len(d.tree_path):
+                            spots.add(str(d.doc.pos(path[:-n])))
+            self.node(tree, body_src, d.tree_path, bi)
+        finally:
+            self.stack.pop()
+            found, self.errors, self._seen, self.uses = self.errors, errors, seen, uses
+        for e in found:
+            if str(e.pos) not in spots and not any(m in e.message for m in markers):
+                self.add(e)
 
     # -- success criteria ------------------------------------------------------------------------
     def criterion(self, data: Any, doc: Doc, path: Path_) -> CriterionUse | None:
