@@ -37,10 +37,38 @@ def test_obstacle_collision_estop_from_the_command_line(tmp_path):
     assert len(trace) == rep["ticks"] and trace[-1]["estop"] is True and trace[0]["estop"] is False
     assert trace[-1]["human_distance_m"] is None  # nobody in this scene
     assert "ESTOP" in r.stdout
-    # The console names the safety event too: kind, cause, when, where, value against limit.
+    # The console names the safety event too: kind, cause, when, where, what touched what. A
+    # collision has no limit: no value is printed before the detail (which has the normal force).
     line = next(ln for ln in r.stdout.splitlines() if ln.startswith("  1 x estop (collision), first at t="))
-    assert f"in tree.sequence[2].approach: {ev['value']:.3g} against" not in line  # limit 0: no comparison
-    assert f"in tree.sequence[2].approach: {ev['value']:.3g}; " in line and "touched bar" in line, line
+    assert f"in tree.sequence[2].approach: {ev['detail']}" in line and line.endswith(" N"), line
+    assert "touched bar, normal force" in line and "body" not in line and "against" not in line, line
+
+
+def test_collision_with_a_scene_object_is_printed_with_its_name(write_task):
+    """A joint move swings the hand into a tall bottle that stands in its sweep: the e-stop's line on
+    the console names the link and the bottle by their names, with the contact's normal force, and
+    no pybullet body id nor a value without a limit ('2.06;')."""
+    scene = write_task("scene: s\nobjects:\n  - {name: bottle, category: bottle, shape: cylinder, radius_m: 0.04, "
+                       "height_m: 0.45, mass_kg: 0.5, position_m: [0.42, -0.2]}\n", name="bottle.yaml")
+    task = write_task(textwrap.dedent(f"""\
+        task: swing_into_bottle
+        scene: {scene}
+        plugins: [{PLUGIN}]
+        tree:
+          swing: {{joint: 0, delta_rad: -0.9, speed_frac: 0.4}}
+        """))
+    report_path = task.parent / "r.json"
+    r = run_cli("run", str(task), "--no-log", "--quiet", "--report", str(report_path))
+    assert r.returncode == 3, r.stdout + r.stderr
+    (ev,) = [e for e in json.loads(report_path.read_text())["safety"]["events"] if e["kind"] == "estop"]
+    assert ev["cause"] == "collision" and ev["value"] > 0.5
+    assert ev["detail"] == f"panda_hand touched bottle, normal force {ev['value']:.1f} N"
+    line = next(ln for ln in r.stdout.splitlines() if ln.startswith("  1 x estop (collision), first at t="))
+    assert line.endswith(f" in tree.swing: panda_hand touched bottle, normal force {ev['value']:.1f} N"), line
+    assert f"{ev['value']:.3g};" not in line and "body" not in line, line
+    # The failure message (the event as text) has no value against a limit either.
+    failure = next(ln for ln in r.stdout.splitlines() if ln.startswith("failure: "))
+    assert failure.startswith("failure: tree.swing: ESTOP: estop: collision at t=") and "touched bottle," in failure
 
 
 def test_estop_fails_every_running_motion_and_the_arm_holds(write_task):

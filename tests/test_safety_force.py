@@ -102,7 +102,9 @@ def test_distance_estop_without_the_handover_hold(write_task):
     assert r["exit_code"] == 3
     ev = r["safety"]["events"][[e["kind"] for e in r["safety"]["events"]].index("estop")]
     assert ev["cause"] == "human_distance" and ev["value"] < 0.1 and ev["limit"] == 0.1
-    assert "person body" in ev["detail"] and ev["node"] == "tree.hold_still"
+    # The person by name and body part (the scene's 'pusher'), the robot by link; no body ids.
+    assert ev["detail"].startswith("pusher's ") and " to panda_" in ev["detail"] and "body" not in ev["detail"]
+    assert ev["node"] == "tree.hold_still"
 
 
 def test_grip_force_never_exceeds_the_task_limit(write_task):

@@ -196,3 +196,69 @@ def test_every_link_moving_toward_a_person_obeys_the_limit(write_task):
     assert r["safety"]["link_speed_violation_steps"] == 0 and r["safety"]["speed_violation_steps"] == 0
     assert r["sim_time_s"] > 1.5 * r_free["sim_time_s"]  # slowed for the person
     assert r_free["safety"]["max_tcp_speed_mps"] > 0.15 > r["safety"]["max_tcp_speed_mps"]
+
+
+OVERDRIVE_PLUGIN = '''\
+"""A joint move by a plugin that overrides the safety monitor's speed cap (a broken plugin)."""
+from py_trees.common import Status
+from pydantic import Field
+
+from bt_manip.skills.base import Skill
+from bt_manip.spec.base import NodeSpec
+
+
+class OverdriveSpec(NodeSpec):
+    """Turn joint 0 by ``delta_rad``, resetting the arm's speed cap to 1 m/s after every monitor step."""
+
+    delta_rad: float = Field(-0.9)
+
+
+class Overdrive(Skill):
+    """SUCCESS when the joint move ends; RUNNING meanwhile."""
+
+    def start(self) -> None:
+        q = self.plant.arm.q()
+        q[0] += self.spec.delta_rad
+        self.jm = self.plant.arm.move_joints(q, 0.4)
+        self.plant.step_hooks.append(self._uncap)  # after the monitor, which is first
+
+    def _uncap(self, plant) -> None:
+        plant.arm.speed_cap_mps = 1.0
+
+    def poll(self) -> Status:
+        if self.jm["state"] == "running":
+            return Status.RUNNING
+        self.plant.step_hooks.remove(self._uncap)
+        return Status.SUCCESS
+
+
+def register(registry):
+    registry.register("overdrive", OverdriveSpec, Overdrive, motion=True)
+'''
+
+
+def test_an_arm_faster_than_the_limit_is_counted_on_every_step_it_is(write_task):
+    """The counters count real violations: a plugin that overrides the monitor's speed cap swings the
+    arm toward a bystander at free speed. Every physics step on which the TCP (or a link moving toward
+    the person) is faster than the limit by more than 1 mm/s is counted, and no other."""
+    scene = write_task(SCENE_HEAD.format(name="beside") + textwrap.dedent("""\
+          - name: bystander
+            start_m: [0.25, -1.0]
+        """), name="beside.yaml")
+    plugin = write_task(OVERDRIVE_PLUGIN, name="overdrive_plugin.py")
+    task = write_task(textwrap.dedent(f"""\
+        task: overdrive
+        scene: {scene}
+        plugins: [{plugin}]
+        tree:
+          overdrive: {{delta_rad: -0.9}}
+        """))
+    probe = StepProbe()
+    r = run_task(bt_manip.load_task(task), seed=0, observers=[probe])
+    assert r["exit_code"] == 0, r["failure"]
+    s = r["safety"]
+    over_tcp = sum(row["speed"] > row["limit"] + TOL for row in probe.rows)
+    over_link = sum(row["toward"] > row["limit"] + TOL for row in probe.rows)
+    assert s["max_tcp_speed_mps"] > 0.15  # free speed, near a person
+    assert over_tcp > 10 and over_link > 10
+    assert s["speed_violation_steps"] == over_tcp and s["link_speed_violation_steps"] == over_link

@@ -100,3 +100,60 @@ def test_a_firmly_held_cup_turned_toward_the_person_is_still_held(write_task):
         assert w.held_at_end
         cup = r["objects"]["cup"]
         assert cup["position_m"][2] > 0.8  # held out at the handover pose, 0.85 m up
+
+
+class Steps:
+    """Observer: per physics step (after the monitor), the person's distance, the hold flag, the
+    commanded speed cap, the TCP speed and whether an e-stop is latched."""
+
+    def on_start(self, run):
+        self.rows = []
+        run.plant.step_hooks.append(self._step)
+
+    def _step(self, plant):
+        m = plant.safety
+        self.rows.append({"t": plant.sim_time, "d": m.human_distance_m, "hold": m.handover_hold,
+                          "cap": m.commanded_cap_mps, "speed": m.tcp_speed_mps, "estop": m.estopped})
+
+    def on_tick(self, run):
+        pass
+
+    def on_end(self, run, report):
+        pass
+
+
+def test_the_shipped_handover_counts_no_speed_violations():
+    """handover_cup at seed 0: the person pulling the cup out of the still fingers (the cup moving
+    toward them at up to 0.76 m/s) and the arm's sub-2 cm/s settling right after the release are
+    not counted as the robot's speed violations (both were: 1 TCP step and 4 link steps)."""
+    r = run_task(bt_manip.load_task(TASKS / "handover_cup.yaml"), seed=0)
+    assert r["exit_code"] == 0, r["failure"]
+    s = r["safety"]
+    assert s["speed_violation_steps"] == 0 and s["link_speed_violation_steps"] == 0
+    assert s["min_human_distance_m"] < 0.05  # the hand did come close
+    stop = next(e for e in s["events"] if e["kind"] == "protective_stop")
+    assert stop["detail"] == "handover partner's hand to panda_leftfinger", stop
+
+
+def test_after_the_release_a_hand_inside_the_estop_distance_is_a_protective_stop(write_task):
+    """With estop_distance_m 0.15, the hand that has just taken the cup is 0.084 m from the fingers at
+    the release: the arm stays held still (cap 0, TCP under 2 cm/s) and protective-stops, without a
+    latched e-stop, until the hand is away; then it backs off and goes home."""
+    from bt_manip.safety.monitor import HOLD_STILL_MPS
+
+    text = (TASKS / "handover_cup.yaml").read_text()
+    text = text.replace("safety: {max_force_n: 40}", "safety: {max_force_n: 40, estop_distance_m: 0.15}")
+    text = text.replace("../sim/table_cup_handover.yaml", str(SIM / "table_cup_handover.yaml"))
+    steps = Steps()
+    r = run_task(bt_manip.load_task(write_task(text, "handover_estop15.yaml")), seed=0, observers=[steps])
+    assert r["exit_code"] == 0, r["failure"]
+    s = r["safety"]
+    assert not s["estop"] and all(e["kind"] != "estop" for e in s["events"])
+    released = max(i for i, row in enumerate(steps.rows) if row["hold"]) + 1
+    inside = [row for row in steps.rows[released:] if row["d"] is not None and row["d"] < 0.15]
+    assert len(inside) > 20  # 34 steps measured (0.14 s)
+    assert all(row["cap"] == 0.0 and row["speed"] < HOLD_STILL_MPS and not row["estop"] for row in inside)
+    stop = next(e for e in s["events"] if e["kind"] == "protective_stop")
+    assert stop["value"] < 0.15 and stop["node"].endswith("handover")
+    assert abs(stop["sim_time_s"] - steps.rows[released]["t"]) < 0.01  # from the release on
+    assert s["speed_violation_steps"] == 0 and s["link_speed_violation_steps"] == 0

@@ -149,9 +149,11 @@ def _event_summary(events: list[dict]) -> list[str]:
     out = []
     for (kind, cause), evs in sorted(groups.items(), key=lambda kv: kv[1][0]["sim_time_s"]):
         first = evs[0]
-        what = f"{first['value']:.3g} against {first['limit']:.3g}" if first.get("limit") else f"{first['value']:.3g}"
+        # A collision has no limit: its value (the normal force, possibly 0 N) is in the detail.
+        what = f"{first['value']:.3g} against {first['limit']:.3g}" if cause != "collision" else ""
+        text = "; ".join(x for x in (what, first.get("detail")) if x)
         out.append(f"  {len(evs)} x {kind.replace('_', ' ')} ({cause}), first at t={first['sim_time_s']:.2f} s in "
-                   f"{first.get('node') or '-'}: {what}" + (f"; {first['detail']}" if first.get("detail") else ""))
+                   f"{first.get('node') or '-'}" + (f": {text}" if text else ""))
     return out
 
 

@@ -20,10 +20,20 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    To keep the limit at every step and not only on average, the arm is commanded with a look-ahead:
    the limit at the distance the person could have closed to by the time the arm has slowed down
    (person at ``human_speed_mps``), and 5 % under it to absorb tracking overshoot.
-4. **Handover.** While ``handover_hold`` is set (the handover skill holds the arm still and waits
-   for the pull) the arm's speed cap is zero and the distance e-stop gives way to the force rules;
-   this lasts, with the arm held still, until the hand is back beyond the e-stop distance. If the arm
-   moves anyway (TCP faster than 2 cm/s without yielding to a force), rule 3 applies in full.
+4. **Handover.** From the moment ``handover_hold`` is set (the handover skill holds the arm still
+   and waits for the pull) until the person's hand is back beyond the e-stop distance after the
+   release, the arm's speed cap is zero, the distance e-stop gives way to the force rules and a
+   person may touch the hand and fingers (not the arm). The hand that has just taken the object is
+   expected at the gripper: once the hold flag is cleared the arm, still held, is in a protective
+   stop for it (the back-off waits), not in a latched e-stop. If the arm moves anyway (TCP faster
+   than 2 cm/s without yielding to a force), rule 3 applies in full.
+
+Violation counts (the report's ``speed_violation_steps``, ``link_speed_violation_steps``): a step
+counts when the TCP, or a point of a link or of the held object moving toward a person, is faster
+than the limit by more than 1 mm/s. Steps on which a person touches the robot are counted apart
+(``person_contact_steps``: the motion is the person's push). Under the handover exception the arm
+counts as still below 2 cm/s (rule 4's own bound), and the held object is left out: moving while the
+arm is still, it is the person's pull sliding it out of the fingers, not the robot's motion.
 
 The monitor acts within the step in which a filtered signal crosses its limit: an emergency stop
 halts the arm before the next control step (stop category 2: the arm holds position, and still
@@ -159,6 +169,8 @@ class SafetyMonitor:
         self.person_contact_steps = 0
         self.touching_person = False
         self.link_speed_violation_steps = 0
+        #: Fastest speed (m/s) of a robot link (the held object left out) toward a person, this step.
+        self.arm_toward_speed_mps = 0.0
         self.steps = 0
         self.estop_resets = 0
         self._pairs: dict[tuple[int, int], tuple[float, float, list]] = {}
@@ -321,9 +333,17 @@ class SafetyMonitor:
         if self.touching_person:
             self.person_contact_steps += 1
         else:
-            if speed > self.speed_limit_mps + VIOLATION_TOL_MPS:
+            tcp_limit, link_limit, toward = self.speed_limit_mps, limit, u_max
+            if exempt and not arm.impedance.active:
+                # The handover exception (rule 4): the arm counts as held still below HOLD_STILL_MPS,
+                # and the held object moving toward the person is the person's pull sliding it out of
+                # the fingers (measured 0.19-0.76 m/s in handover_cup with the TCP at 0.4 mm/s), not
+                # the robot's motion. Faster than that the exception lapses and the law counts in full.
+                tcp_limit, link_limit = max(tcp_limit, HOLD_STILL_MPS), max(limit, HOLD_STILL_MPS)
+                toward = self.arm_toward_speed_mps
+            if speed > tcp_limit + VIOLATION_TOL_MPS:
                 self.speed_violation_steps += 1
-            if u_max > limit + VIOLATION_TOL_MPS and not arm.impedance.active:
+            if toward > link_limit + VIOLATION_TOL_MPS and not arm.impedance.active:
                 self.link_speed_violation_steps += 1
         self._protective_accounting(d, limit, cap, dt)
 
@@ -450,8 +470,8 @@ class SafetyMonitor:
         if best >= q_max:
             return None, []
         if nearest is not None:
-            link = self.link_names.get(nearest[4], str(nearest[4])) if nearest[2] == plant.robot else plant.body_name(nearest[2])
-            self._nearest = f"person body {nearest[1]} to {link}"
+            link = self.link_names.get(nearest[4], str(nearest[4])) if nearest[2] == plant.robot else self.body_label(nearest[2])
+            self._nearest = f"{self.body_label(nearest[1], nearest[3])} to {link}"
         return max(0.0, float(best)), pts_all
 
     def _toward_speed(self, plant: "Plant", link_pts: list, held: int | None) -> float:
@@ -461,6 +481,7 @@ class SafetyMonitor:
         at its point nearest a person. The fingers count as carried by the hand: their own stroke
         (at most 0.1 m/s, under the grip force limit) is the gripper's business, not the arm's.
         """
+        self.arm_toward_speed_mps = 0.0
         if not link_pts:
             return 0.0
         nearest: dict[tuple[int, int], tuple] = {}
@@ -498,6 +519,8 @@ class SafetyMonitor:
             u = vx * nx + vy * ny + vz * nz
             if u > u_max:
                 u_max = u
+            if rb == plant.robot and u > self.arm_toward_speed_mps:
+                self.arm_toward_speed_mps = u
         return u_max
 
     # -- rules -----------------------------------------------------------------------------------
@@ -574,10 +597,9 @@ class SafetyMonitor:
             hits[(pt[3], body)] = hits.get((pt[3], body), 0.0) + float(pt[9])
         if hits:
             (link, body), force = max(hits.items(), key=lambda kv: kv[1])
-            other = "person" if body in plant.human_body_ids else plant.body_name(body)
             name = self.link_names.get(link, str(link))
             self._estop_body = body
-            self.latch("collision", force, 0.0, f"{name} touched {other} (body {body}), normal force {force:.1f} N")
+            self.latch("collision", force, 0.0, f"{name} touched {self.body_label(body)}, normal force {force:.1f} N")
 
     def _protective_accounting(self, d: float | None, limit: float, cap: float, dt: float) -> None:
         arm = self.plant.arm
@@ -599,6 +621,20 @@ class SafetyMonitor:
                             self.limits.protective_stop_distance_m, f"stopped {self.stop_run_s:.2f} s")
             self.stop_run_s = 0.0
         self.protective_stop = stopped
+
+    def body_label(self, body: int, link: int = -1) -> str:
+        """A body's name for events: a scene object, obstacle or fixture by its scene name; a part
+        of a person as ``<name>'s <part>`` (the handover partner's hand as ``handover partner's hand``)."""
+        plant = self.plant
+        for h in getattr(plant, "humans", None) or []:
+            if body in h.bodies:
+                parts = {h.torso: "head" if link >= 0 else "torso", h.upper: "upper arm", h.fore: "forearm",
+                         h.hand: "hand"}
+                return f"{h.spec.name}'s {parts.get(body, 'body')}"
+        partner = getattr(plant, "partner", None)
+        if partner is not None and body == partner.body:
+            return "handover partner's hand"
+        return plant.body_name(body)
 
     # -- grasp targets and reset -----------------------------------------------------------------
     def set_grasp_targets(self, names: Iterable[str]) -> None:
@@ -623,7 +659,7 @@ class SafetyMonitor:
         elif ev.cause == "collision":
             b = self._estop_body
             if b is not None and p.getContactPoints(bodyA=self.plant.robot, bodyB=b, physicsClientId=self.plant.client):
-                return f"still touching {self.plant.body_name(b)} (body {b})"
+                return f"still touching {self.body_label(b)}"
         return None
 
     def reset(self) -> bool:
