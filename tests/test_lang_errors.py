@@ -54,9 +54,24 @@ CASES = {
         {"t.yaml": "task: a\ntree:\n  timeout: {duration_s: -1, child: running}\n"},
         ["{d}/t.yaml:3:25: tree.timeout.duration_s: must be > 0.0 s (got -1 s)"],
     ),
+    "length_in_cm_or_mm": (
+        # 15 for a height in metres is 15 cm as likely as 15 mm: both readings (a reading above the
+        # limit is left out: test_yaml_errors' 520 for a position within 3 m)
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n    - lift: {{height_m: 15}}\n"},
+        ["{d}/t.yaml:5:24: tree.sequence[0].lift.height_m: must be <= 0.5 m (got 15 m); lengths are in metres: "
+         "15 cm would be 0.15, 15 mm 0.015"],
+    ),
     "missing_scene": (
         {"t.yaml": "task: a\nscene: ../nowhere.yaml\ntree: success\n"},
         ["{d}/t.yaml:2:8: scene: scene file not found: ../nowhere.yaml (tried {p}/nowhere.yaml)"],
+    ),
+    "missing_scene_did_you_mean": (
+        # a misspelt scene file: the closest *.yaml of that directory, as the task would name it
+        {"t.yaml": "task: a\nscene: sim/table_objcts.yaml\ntree: success\n",
+         "sim/table_objects.yaml": (SIM / "table_objects.yaml").read_text(),
+         "sim/table_cup.yaml": (SIM / "table_cup.yaml").read_text()},
+        ["{d}/t.yaml:2:8: scene: scene file not found: sim/table_objcts.yaml (tried {d}/sim/table_objcts.yaml) "
+         "(did you mean 'sim/table_objects.yaml'?)"],
     ),
     "missing_include": (
         {"t.yaml": "task: a\ninclude: [lib/x.yaml]\ntree: success\n"},
@@ -91,6 +106,35 @@ CASES = {
     "read_before_write": (
         {"t.yaml": 'task: a\ntree:\n  sequence:\n    - check: {key: "{n}", value: 1}\n    - set_value: {key: "{n}", value: 1}\n'},
         ["{d}/t.yaml:4:20: tree.sequence[0].check.key: reads blackboard key '{{n}}' that no earlier node writes"],
+    ),
+    "bb_key_unquoted": (
+        # {bottle} unquoted is a YAML mapping: said so once, and the read of the key it was meant to
+        # write is not also reported
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   "    - detect_object: {target: cup, output: {bottle}}\n"
+                   '    - plan_grasp: {object: "{bottle}", output: "{grasps}"}\n'},
+        ['{d}/t.yaml:5:44: tree.sequence[0].detect_object.output: write "{{bottle}}" in quotes: unquoted, YAML '
+         "reads {{bottle}} as a mapping"],
+    ),
+    "bb_key_without_braces": (
+        {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree:\n  sequence:\n"
+                   "    - detect_object: {target: cup, output: bottle}\n"
+                   '    - plan_grasp: {object: "{bottle}", output: "{grasps}"}\n'
+                   "    - check: {key: grasps, value: 1}\n"},
+        ['{d}/t.yaml:5:44: tree.sequence[0].detect_object.output: a blackboard key is written in braces and '
+         'quotes: "{{bottle}}"',
+         '{d}/t.yaml:6:28: tree.sequence[1].plan_grasp.object: reads blackboard key \'{{bottle}}\' that no earlier '
+         "node writes",
+         '{d}/t.yaml:7:20: tree.sequence[2].check.key: a blackboard key is written in braces and quotes: "{{grasps}}"'],
+    ),
+    "bb_key_param_unquoted": (
+        {"t.yaml": "task: a\nsubtrees:\n  put:\n    params: {out: key}\n    tree: {set_value: {key: $out, value: 1}}\n"
+                   "tree:\n  sequence:\n    - put: {out: {n}}\n    - put: {out: n}\n"
+                   '    - check: {key: "{n}", value: 1}\n'},
+        ['{d}/t.yaml:8:18: tree.sequence[0].put.out: parameter \'out\' of subtree \'put\' is key: write "{{n}}" in '
+         "quotes: unquoted, YAML reads {{n}} as a mapping (declared at {d}/t.yaml:4:14)",
+         '{d}/t.yaml:9:18: tree.sequence[1].put.out: parameter \'out\' of subtree \'put\' is key: a blackboard key '
+         'is written in braces and quotes: "{{n}}" (declared at {d}/t.yaml:4:14)'],
     ),
     "safety_loosened": (
         {"t.yaml": "task: a\nsafety: {max_tcp_speed_mps: 1.5}\ntree: success\n"},
@@ -290,6 +334,11 @@ def test_scene_override_checked_before_anything_runs(command, tmp_path, monkeypa
     assert main(args + ["--scene", str(tmp_path / "nope.yaml")]) == 2
     assert capsys.readouterr().err.splitlines()[-1] == (
         f"error: --scene: scene file not found: {tmp_path / 'nope.yaml'} (tried {tmp_path / 'nope.yaml'})")
+    # a misspelt --scene: the closest scene file of that directory
+    assert main(args + ["--scene", f"{SIM}/table_cpu.yaml"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"error: --scene: scene file not found: {SIM}/table_cpu.yaml (tried {SIM}/table_cpu.yaml) "
+        f"(did you mean '{SIM}/table_cup.yaml'?)")
 
 
 def test_scene_given_to_run_task_checked_as_the_cli_does(tmp_path, capsys):

@@ -24,11 +24,11 @@ from typing import Any
 
 import pydantic
 
-from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, format_path
+from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, did_you_mean_file, format_path
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key
+from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
     USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
@@ -125,8 +125,12 @@ class _Parser:
         if isinstance(body, dict):
             fields = model.bb_fields() if model is not None else None
             for k, v in body.items():
-                if isinstance(v, str) and _KEY.match(v) and (fields is None or fields.get(k) == "write"):
+                if fields is not None and fields.get(k) != "write":
+                    continue
+                if isinstance(v, str) and _KEY.match(v):
                     writes.append(src.scope_at(tuple(dpath) + (k,)) + bb_key(v))
+                elif unquoted_key(v) is not None:  # {bottle} without quotes: reported as such
+                    writes.append(src.scope_at(tuple(dpath) + (k,)) + unquoted_key(v))
         b = Broken().placed("?", pos, format_path(ipath))
         b._keys = {"writes": tuple(writes), "children": tuple(children)}
         return b
@@ -521,14 +525,18 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     if isinstance(getattr(header, "scene", None), str):
         scene_path = (path.parent / header.scene).resolve()
         if not scene_path.is_file():
-            errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})").diagnostics[0])
+            hint = did_you_mean_file(header.scene, scene_path)
+            errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})"
+                                                f"{hint}").diagnostics[0])
         elif scene_override is None:
             scene_file = scene_path
     if scene_override is not None:
         scene_label = str(scene_override)
         other = Path(scene_override)
         if not other.is_file():
-            errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} (tried {other.resolve()})"))
+            hint = did_you_mean_file(str(scene_override), other.resolve())
+            errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} "
+                                                      f"(tried {other.resolve()}){hint}"))
         else:
             scene_file = other
     if scene_file is not None:
