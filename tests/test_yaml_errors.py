@@ -60,6 +60,18 @@ def test_duplicate_key(write_task):
     assert msg == f"{p}:3:1: task: duplicate key 'task' (first defined at line 1)"
 
 
+def test_duplicate_key_reported_with_a_refusal_of_the_file(write_task):
+    # a file refused as a whole (not a mapping; a library run as a task) still lists its duplicates
+    p = write_task("- {a: 1, a: 2}\n", "list.yaml")
+    assert messages(p) == [f"{p}:1:10: [0].a: duplicate key 'a' (first defined at line 1, column 4)",
+                           f"{p}:1:1: the top level of a task file must be a mapping with keys 'task', 'tree', ..."]
+    p = write_task("subtrees:\n  a: {tree: success}\nsubtrees: {}\n", "lib.yaml")
+    assert [m.split(": ", 1)[1] for m in messages(p)] == [
+        "subtrees: duplicate key 'subtrees' (first defined at line 1)",
+        "this file holds subtrees but no 'task' and 'tree': it is a library for 'include:', not a task (bt "
+        "validate checks it as a library)"]
+
+
 def test_yaml_syntax_error(write_task):
     p = write_task("task: a\ntree: {sequence: [success\n")
     (msg,) = messages(p)

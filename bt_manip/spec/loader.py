@@ -574,12 +574,14 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     path = Path(path)
     doc = load(path, collect=True)
     data = doc.data
-    if not isinstance(data, dict):
-        raise doc.error((), "the top level of a task file must be a mapping with keys 'task', 'tree', ...")
-    if "task" not in data and "tree" not in data and "subtrees" in data:
-        raise doc.error((), "this file holds subtrees but no 'task' and 'tree': it is a library for "
-                            "'include:', not a task (bt validate checks it as a library)")
     errors: list[Diagnostic] = list(doc.errors)  # duplicate keys: reported with everything else
+    if not isinstance(data, dict):
+        raise TaskError(errors + doc.error((), "the top level of a task file must be a mapping with keys 'task', "
+                                               "'tree', ...").diagnostics)
+    if "task" not in data and "tree" not in data and "subtrees" in data:
+        raise TaskError(errors + doc.error((), "this file holds subtrees but no 'task' and 'tree': it is a library "
+                                               "for 'include:', not a task (bt validate checks it as a "
+                                               "library)").diagnostics)
     header = _header(data, doc, errors)
     registry = _registry_for(registry)
 
@@ -760,9 +762,9 @@ def load_library(path: str | Path, registry: Registry | None = None) -> LibraryS
     """
     path = Path(path)
     doc = load(path, collect=True)
-    if not isinstance(doc.data, dict):
-        raise doc.error((), "a library file must be a mapping with 'subtrees'")
     errors: list[Diagnostic] = list(doc.errors)
+    if not isinstance(doc.data, dict):
+        raise TaskError(errors + doc.error((), "a library file must be a mapping with 'subtrees'").diagnostics)
     header = None
     try:
         header = validate(LibraryHeader, doc.data, doc)
