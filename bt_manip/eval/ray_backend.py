@@ -74,9 +74,7 @@ def run_ray(
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         kwargs = dict(include_dashboard=False, log_to_driver=False, logging_level=logging.WARNING)
         if address is None:
-            kwargs["num_cpus"] = workers
-        else:
-            check_reachable(address)
+            kwargs["num_cpus"] = workers  # (an address was tried by evaluate(), before the progress bar)
         try:
             ray.init(address=address, **kwargs)
         except Exception as exc:  # a wrong address, an unreachable cluster
