@@ -118,12 +118,12 @@ def test_check_ops(tmp_path, op, value, got, ok):
 
 
 def test_check_type_mismatch_at_run_time(tmp_path):
+    # A value known only when it is written (a for_each item; a set_value literal is judged at load).
     spec = _load(tmp_path, """\
         task: t
+        blackboard: {lists: [[1, 2]]}
         tree:
-          sequence:
-            - set_value: {key: "{x}", value: [1, 2]}
-            - check: {key: "{x}", op: lt, value: 3}
+          for_each: {items: "{lists}", item: "{x}", child: {check: {key: "{x}", op: lt, value: 3}}}
         """)
     r = run_task(spec)
     assert r["failure"]["reason"] == "TYPE_MISMATCH"

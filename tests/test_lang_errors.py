@@ -250,6 +250,14 @@ CASES = {
          "written by tree.sequence[2].for_each.item); plan_grasp.object needs an object estimate (ObjectEstimate): "
          "use detect_object's `output` key"],
     ),
+    "check_against_set_value_literals": (
+        {"t.yaml": "task: a\nblackboard: {x: 1}\ntree:\n  sequence:\n"
+                   '    - set_value: {key: "{x}", value: 3}\n'
+                   '    - check: {key: "{x}", op: gt, value: "3"}\n'
+                   '    - check: {key: "{x}", op: eq, value: 3}\n'},
+        ["{d}/t.yaml:6:42: tree.sequence[1].check.value: '{{x}}' only ever holds 3, 1 (set_value and the task "
+         "blackboard); none of it can be ordered against '3' (str)"],
+    ),
     "criterion_objects_not_in_scene": (
         {"t.yaml": f"task: a\nscene: {SIM}/table_cup.yaml\ntree: success\nsuccess:\n"
                    "  - all_in_container: {container: tray, objects: [bottle, cupp]}\n"},

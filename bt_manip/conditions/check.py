@@ -60,6 +60,9 @@ class CheckSpec(NodeSpec):
 
     def cross_check(self, task):
         key = self.bb_reads()["key"]
+        writers = task.writers.get(key, [])
+        if writers and all(k == "set_value" for k in writers):
+            return self._against_literals(key, task)
         if key not in task.initial or key in task.writers:
             return []  # written while the tree runs: checked when it is compared
         got = task.initial[key]
@@ -76,6 +79,28 @@ class CheckSpec(NodeSpec):
         if gk != vk and "null" not in (gk, vk):
             return [("value", f"'{self.key}' starts as {got!r} ({gk}) and nothing writes it; comparing it with "
                               f"{self.value!r} ({vk}) with '{self.op}' is always {'false' if self.op == 'eq' else 'true'}")]
+        return []
+
+
+    def _against_literals(self, key: str, task) -> list[tuple[str, str]]:
+        """The key is written only by set_value nodes (and maybe the task's blackboard): the values
+        it can hold are known, so a comparison that none of them can make is an error now."""
+        vals = list(task.literals.get(key, [])) + ([task.initial[key]] if key in task.initial else [])
+        kinds, vk = {_kind(v) for v in vals}, _kind(self.value)
+        shown = ", ".join(repr(v) for v in vals)
+        by = "set_value and the task blackboard" if key in task.initial else "set_value"
+        where = f"'{self.key}' only ever holds {shown} ({by})"
+        if self.op == "in":
+            inside = {_kind(v) for v in self.value}
+            if not kinds & inside:
+                return [("value", f"{where}; the list holds only {', '.join(sorted(inside))}: "
+                                  "the check can never hold")]
+        elif self.op in _ORDERED:
+            if vk not in kinds:
+                return [("value", f"{where}; none of it can be ordered against {self.value!r} ({vk})")]
+        elif vk not in kinds and "null" not in kinds | {vk}:
+            return [("value", f"{where}; comparing it with {self.value!r} ({vk}) with '{self.op}' is always "
+                              f"{'false' if self.op == 'eq' else 'true'}")]
         return []
 
 

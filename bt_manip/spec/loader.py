@@ -53,6 +53,8 @@ class TaskCheck:
     #: Failure reason codes that some node of the task can produce.
     reasons: set[str] = field(default_factory=set)
     registry: Registry | None = None
+    #: Blackboard key -> the values ``set_value`` nodes write to it (their literals).
+    literals: dict[str, list[Any]] = field(default_factory=dict)
 
 
 class _Unread(set):
@@ -532,6 +534,14 @@ def _writers(tree: NodeSpec) -> dict[str, list[str]]:
     return out
 
 
+def _literals(tree: NodeSpec) -> dict[str, list[Any]]:
+    out: dict[str, list[Any]] = {}
+    for node in tree.walk():
+        if node.kind == "set_value" and not isinstance(node, Broken):
+            out.setdefault(node.bb_writes()["key"], []).append(node.value)
+    return out
+
+
 def _task_reasons(tree: NodeSpec, registry: Registry) -> set[str]:
     from ..catalog import known_reasons
 
@@ -676,7 +686,7 @@ def scene_diagnostics(tree: NodeSpec | None, criteria, scene, scene_label: str |
         objects = {o.name for o in scene.spec.objects}
     if tree is not None:
         check = TaskCheck(safety, objects, scene,
-                          initial, _writers(tree), _task_reasons(tree, registry), registry)
+                          initial, _writers(tree), _task_reasons(tree, registry), registry, _literals(tree))
         for node in tree.walk():
             if isinstance(node, Broken):
                 continue
