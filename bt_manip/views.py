@@ -22,16 +22,16 @@ def status_tree(root: py_trees.behaviour.Behaviour) -> str:
         kind = getattr(node, "bt_kind", type(node).__name__)
         label = node.name if node.name == kind else f"{node.name} ({kind})"
         reason = getattr(node, "reason", None)
-        what = ""
+        parts = []
         if node.status == Status.FAILURE and reason:
-            what += f"  <- {reason}"
+            parts.append(f"<- {reason}")
         if node.feedback_message:
-            what += f"  | {node.feedback_message}"
+            parts.append(f"| {node.feedback_message}")
         if stale and node.status != Status.INVALID:
-            was = " ".join([_MARK[node.status].strip()] + [w.strip() for w in what.split("  ") if w.strip()])
+            was = " ".join([_MARK[node.status].strip(), *parts])
             line = f"[{_MARK[Status.INVALID]}] {'  ' * depth}{label}  (earlier: {was})"
         else:
-            line = f"[{_MARK.get(node.status, '?')}] {'  ' * depth}{label}{what}"
+            line = f"[{_MARK.get(node.status, '?')}] {'  ' * depth}{label}" + "".join(f"  {x}" for x in parts)
         lines.append(line)
         current = getattr(node, "current_child", None)
         reached = len(node.children)

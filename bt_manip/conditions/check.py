@@ -81,7 +81,6 @@ class CheckSpec(NodeSpec):
                               f"{self.value!r} ({vk}) with '{self.op}' is always {'false' if self.op == 'eq' else 'true'}")]
         return []
 
-
     def _against_literals(self, key: str, task) -> list[tuple[str, str]]:
         """The key is written only by set_value nodes (and maybe the task's blackboard): the values
         it can hold are known, so a comparison that none of them can make is an error now."""

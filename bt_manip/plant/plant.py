@@ -217,7 +217,8 @@ class Plant:
     def _check_table(self) -> None:
         """The scene's table top (height, extent) must be the URDF's: objects are placed and
         perceived against the declared top, so a table URDF of another size would drop them to the
-        floor or bury them in it. A TaskError (exit 2) at ``table.urdf`` otherwise."""
+        floor or bury them in it. A TaskError (exit 2) at ``table.top_height_m`` or ``table.size_m``
+        otherwise."""
         c, t = self.client, self.spec.table
         links = range(-1, p.getNumJoints(self.table, physicsClientId=c))
         boxes = [p.getAABB(self.table, j, physicsClientId=c) for j in links]

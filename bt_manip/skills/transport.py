@@ -81,8 +81,11 @@ class Transport(MotionSkill):
         bottom = object_bottom(pos, orn, g)
         carry_z = max(bottom[2], max(start_surface, surface) + self.spec.carry_height_m)
         if self.spec.target is not None:  # clear what is already in the container, too
-            carry_z = max(carry_z, float(t.meta.get("obstacle_top_z_m", surface)) + 0.03)
+            carry_z = max(carry_z, float(t.meta.get("obstacle_top_z_m", surface)) + CLEARANCE_M)
         self.held = self.plant.grasped_body()
+        if self.held is None:
+            self.refuse("SLIPPED", "nothing is held between the fingers")
+            return
         self.cleared = None
         over = self._tallest_on_the_way(bottom[:2], xy, float(g.meta.get("object_radius_m", g.width_m / 2)))
         if over is not None and over[0] + CLEARANCE_M > carry_z:
@@ -91,9 +94,6 @@ class Transport(MotionSkill):
         up, _ = tcp_for_object([bottom[0], bottom[1], carry_z], orn, g)
         across, orn2 = tcp_for_object([xy[0], xy[1], carry_z], orn, g, dyaw)
         down, _ = tcp_for_object([xy[0], xy[1], surface + self.spec.hover_m], orn, g, dyaw)
-        if self.held is None:
-            self.refuse("SLIPPED", "nothing is held between the fingers")
-            return
         for label, p_, o_ in (("carry height", up, orn), ("above target", across, orn2), ("hover", down, orn2)):
             if not self.check_reachable(label, p_, o_):
                 return
@@ -112,9 +112,7 @@ class Transport(MotionSkill):
         the separation monitor's). The frame may be older than the carry: what moved since is not
         seen."""
         frame = self.plant.last_frame if self.plant.last_frame is not None else self.plant.capture()
-        skip = {i for i, (_, cat) in frame.labels.items() if cat in ("robot", "table", "person")}
-        if self.held is not None:
-            skip.add(self.held)
+        skip = {i for i, (_, cat) in frame.labels.items() if cat in ("robot", "table", "person")} | {self.held}
         a, b = np.asarray(start_xy, dtype=float), np.asarray(goal_xy, dtype=float)
         d = b - a
         best = None
