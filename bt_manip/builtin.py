@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from . import criteria
-from .conditions import check, human_clear, object_in_gripper
+from .conditions import check, human_clear, object_in_gripper, wait_until
 from .control import composites as comp
 from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
@@ -37,6 +37,7 @@ def register_builtins(reg: Registry) -> None:
     reg.register("object_in_gripper", object_in_gripper.ObjectInGripperSpec, object_in_gripper.ObjectInGripper)
     reg.register("human_clear", human_clear.HumanClearSpec, human_clear.HumanClear)
     reg.register("check", check.CheckSpec, check.Check)
+    reg.register("wait_until", wait_until.WaitUntilSpec, wait_until.make_wait_until)
     # skills
     reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
     reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)

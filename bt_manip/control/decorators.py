@@ -16,20 +16,23 @@ class RetrySpec(DecoratorSpec):
     """Run the child again when it fails, up to ``attempts`` times in all.
 
     SUCCESS when the child succeeds; FAILURE when it has failed ``attempts`` times; RUNNING while
-    it runs (and between attempts).
+    it runs (and between attempts). A failed attempt ends its tick: the next attempt starts on the
+    next tick. There is no upper limit on ``attempts``; to wait for something, bound the time
+    instead (``wait_until``, or a ``timeout`` around the retry).
     """
 
-    attempts: int = Field(..., ge=1, le=1000, description="Attempts in all, the first included.")
+    attempts: int = Field(..., ge=1, description="Attempts in all, the first included (no upper limit).")
 
 
 class RepeatSpec(DecoratorSpec):
     """Run the child ``count`` times in a row, each time it succeeds (py_trees ``Repeat``).
 
     SUCCESS when the child has succeeded ``count`` times; FAILURE as soon as it fails (with its
-    reason); RUNNING while it runs and between repetitions (one tick per repetition).
+    reason); RUNNING while it runs and between repetitions (one tick per repetition). There is no
+    upper limit on ``count``; bound the time with a ``timeout`` around it where that matters.
     """
 
-    count: int = Field(..., ge=1, le=100000, description="Successes needed in all.")
+    count: int = Field(..., ge=1, description="Successes needed in all (no upper limit).")
 
 
 class TimeoutSpec(DecoratorSpec):

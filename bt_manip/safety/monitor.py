@@ -143,6 +143,9 @@ class SafetyMonitor:
         #: Current distance (m) from the nearest person to the robot; None when nobody is within
         #: the sensing range (:attr:`query_distance_m`) or there are no people.
         self.human_distance_m: float | None = None
+        #: True once the separation has been measured (at :meth:`attach`, then every step), so that
+        #: a None distance means "nobody within the sensing range", never "not measured yet".
+        self.separation_measured = False
         #: True while the handover skill holds the arm still and waits for the person's pull.
         self.handover_hold = False
         #: Sim seconds spent in protective stops so far (excluded from skill timeouts).
@@ -207,6 +210,9 @@ class SafetyMonitor:
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
         self.query_distance_m = self.limits.full_speed_distance_m + 1.0
+        # Measured once now, so that the first tick (before the first physics step) sees it.
+        self.human_distance_m, _ = self._separation(plant, None)
+        self.separation_measured = True
         return self
 
     @property
