@@ -10,7 +10,7 @@ from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
 from .safety import reset as safety_reset
-from .skills import (approach, close_gripper, detect_object, handover, lift, move_home, open_gripper, place,
+from .skills import (approach, close_gripper, detect_object, detect_objects, handover, lift, move_home, open_gripper, place,
                      plan_grasp, plan_place, retreat, transport)
 
 
@@ -40,6 +40,7 @@ def register_builtins(reg: Registry) -> None:
     reg.register("wait_until", wait_until.WaitUntilSpec, wait_until.make_wait_until)
     # skills
     reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
+    reg.register("detect_objects", detect_objects.DetectObjectsSpec, detect_objects.DetectObjects)
     reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)
     reg.register("plan_place", plan_place.PlanPlaceSpec, plan_place.PlanPlace)
     reg.register("approach", approach.ApproachSpec, approach.Approach, motion=True)

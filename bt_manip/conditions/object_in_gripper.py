@@ -7,20 +7,23 @@ from pydantic import Field
 
 from ..errors import did_you_mean
 from ..skills.base import Skill
-from ..spec.base import NodeSpec
+from ..skills.detect_object import NamedTargetSpec, NameOrKey, name_of
+from ..spec.base import is_bb_ref
 
 
-class ObjectInGripperSpec(NodeSpec):
+class ObjectInGripperSpec(NamedTargetSpec):
     """Check that the gripper holds ``object`` (or any object when ``object`` is omitted)."""
 
-    object: str | None = Field(None, description="Scene object that should be held; any object when omitted.")
+    object: NameOrKey | None = Field(None, description="Scene object that should be held (its name, or a "
+                                     "blackboard key \"{key}\" holding a name or an ObjectEstimate); any "
+                                     "object when omitted.")
     width_tolerance_m: float = Field(0.01, gt=0, le=0.04,
                                      description="Largest difference between the opening and the object's width (m).")
     min_width_m: float = Field(0.002, ge=0, le=0.02,
                                description="At or below this opening the fingers are closed on nothing (m).")
 
     def cross_check(self, task):
-        if self.object is None:
+        if self.object is None or is_bb_ref(self.object):
             return []
         if task.scene_objects is None:
             return [("object", "object_in_gripper with an 'object' needs a scene: the task has no 'scene'")]
@@ -45,24 +48,38 @@ class ObjectInGripper(Skill):
 
     SUCCESS when both fingers touch the same body (``object``'s, if given), the opening is above
     ``min_width_m``, and (for objects of known shape) within ``width_tolerance_m`` of one of the
-    object's widths; FAILURE with ``NOT_HELD`` otherwise (the message says which test failed).
-    Never RUNNING.
+    object's widths; FAILURE with ``NOT_HELD`` otherwise (the message says which test failed),
+    ``NO_OBJECT`` when an ``object`` key names no scene object, ``TYPE_MISMATCH`` when it holds
+    neither a name nor an estimate. Never RUNNING.
     """
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)
         self.expected = None
         self.widths: list[float] = []
-        if self.spec.object is not None:
-            obj = self.plant.objects[self.spec.object]
-            self.expected = obj.body
-            self.widths = object_widths_m(obj.spec)
+        if self.spec.object is not None and not is_bb_ref(self.spec.object):
+            self._expect(self.spec.object)
+
+    def _expect(self, name: str) -> None:
+        obj = self.plant.objects[name]
+        self.expected = obj.body
+        self.widths = object_widths_m(obj.spec)
 
     def poll(self) -> Status:
+        what = self.spec.object or "an object"
+        if self.spec.object is not None and is_bb_ref(self.spec.object):
+            value = self.read("object")
+            what = name_of(value)
+            if what is None:
+                return self.fail("TYPE_MISMATCH", f"object {self.spec.object} holds {value!r} "
+                                 f"({type(value).__name__}), not an object name or an ObjectEstimate")
+            if what not in self.plant.objects:
+                return self.fail("NO_OBJECT", f"object {self.spec.object} names '{what}': no such object in "
+                                 f"the scene; objects: {', '.join(sorted(self.plant.objects))}")
+            self._expect(what)
         width = self.plant.arm.gripper_width()
         body = self.plant.grasped_body()
         left, right = self.plant.finger_contacts()
-        what = self.spec.object or "an object"
         if body is None:
             return self.fail("NOT_HELD", f"{what} is not between the fingers [contacts left {len(left)}, "
                                          f"right {len(right)}, opening {width:.4f} m]")

@@ -42,6 +42,7 @@ class BB:
 #: Value types passed between skills on the blackboard: name -> what it is, in words.
 VALUE_TYPES: dict[str, str] = {
     "ObjectEstimate": "object estimate",
+    "list[ObjectEstimate]": "list of object estimates",
     "list[Grasp]": "ranked list of grasps",
     "Grasp": "grasp",
     "PlaceTarget": "place target",

@@ -211,7 +211,7 @@ class _Parser:
         keys = {}
         for fname in model.bb_fields():
             value = getattr(spec, fname)
-            if isinstance(value, str):
+            if isinstance(value, str) and _KEY.match(value):  # a name-or-key field may hold a name
                 keys[fname] = src.scope_at(bd + (fname,)) + bb_key(value)
         spec.scoped(keys)
         spec._loc = (src, bd, bi)
@@ -743,7 +743,13 @@ def _criterion_objects(c: CriterionUse, names: set[str], scene_label: str | None
         items = [((fname,), value)] if isinstance(value, str) else (
             [((fname, i), v) for i, v in enumerate(value)] if isinstance(value, (tuple, list)) else [])
         for sub, obj in items:
-            if isinstance(obj, str) and obj not in names:
+            if isinstance(obj, str) and _KEY.match(obj):
+                out.append(Diagnostic(doc.pos(base + sub), format_path(base + sub),
+                                      f"'{obj}' is a blackboard key; a success criterion names the object "
+                                      f"itself (objects: {shown}): criteria are judged on the scene's ground "
+                                      "truth when the run is over, from the task file alone, not from what the "
+                                      "tree wrote"))
+            elif isinstance(obj, str) and obj not in names:
                 out.append(Diagnostic(doc.pos(base + sub), format_path(base + sub),
                                       f"no object '{obj}' in scene {scene_label}{did_you_mean(obj, names)}; "
                                       f"objects: {shown}"))
