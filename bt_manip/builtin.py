@@ -56,5 +56,6 @@ def register_builtins(reg: Registry) -> None:
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)
+    reg.register_criterion("object_on", criteria.ObjectOnSpec, criteria.object_on)
     reg.register_criterion("handed_over", criteria.HandedOverSpec, criteria.handed_over)
     reg.register_criterion("all_in_container", criteria.AllInContainerSpec, criteria.all_in_container)

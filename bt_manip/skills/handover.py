@@ -37,6 +37,9 @@ class HandoverSpec(NodeSpec):
     filter_s: float = Field(0.02, ge=0, le=0.5, description="Time constant of the low-pass on the pull signal (s).")
     speed_mps: float = Field(0.25, gt=0, le=1.0, description="Carry speed (m/s).")
     retreat_m: float = Field(0.12, ge=0.0, le=0.4, description="Back-off after release, away from the person (m).")
+    object_ahead: bool = Field(True, description="Turn the hand so that the object's body is on the person's side "
+                               "of the fingers (either way along the finger pads; the other way when that pose is "
+                               "out of reach): their hand meets the object, not the fingers.")
 
     @field_validator("pull_direction")
     @classmethod
@@ -83,7 +86,9 @@ class Handover(Skill):
     """Offer, wait for the pull, release, retreat.
 
     The object is carried up and across, upright, to ``position_m`` with the hand turned so that
-    its x axis (out of the fingers, along the finger pads) points along ``pull_direction``. Once
+    its x axis (out of the fingers, along the finger pads) points along ``pull_direction``, or
+    against it when that puts the object's body on the person's side (``object_ahead``; a mug held
+    by its handle either way round is offered body first). Once
     the arm is still, ``plant.safety.handover_hold`` is set and a baseline of the wrist force is
     taken; the object is released when the low-passed force along the pull exceeds
     max(``min_pull_n``, ``weight_fraction`` m g) for ``hold_s`` (m measured by the wrist). Then
@@ -105,15 +110,19 @@ class Handover(Skill):
         self.pull = d / np.linalg.norm(d)
         pos, orn = arm.cmd_pos.copy(), arm.cmd_orn.copy()
         # Turn about the vertical so that the hand's x axis points along the horizontal pull.
+        # The object slides out along the finger pads, the hand's x axis either way: turn x (or -x,
+        # when the object's centre lies behind the TCP along x, as in one of a mug's two handle
+        # grasps) toward the person, so that the body of the object is on their side.
         x = quat_to_matrix(orn)[:, 0]
         dyaw = wrap(math.atan2(self.pull[1], self.pull[0]) - math.atan2(x[1], x[0])) if np.hypot(x[0], x[1]) > 0.3 else 0.0
+        ahead = float(g.meta.get("object_in_tcp_m", (0.0, 0.0, 0.0))[0])
+        turns = [dyaw, wrap(dyaw + math.pi)]
+        if self.spec.object_ahead and ahead < -0.005:
+            turns.reverse()
         bottom = object_bottom(pos, orn, g)
         target = np.array(self.spec.position_m, dtype=float)
         carry_z = max(bottom[2], target[2]) + 0.03
         up, _ = tcp_for_object([bottom[0], bottom[1], carry_z], orn, g)
-        across, orn2 = tcp_for_object([target[0], target[1], carry_z], orn, g, dyaw)
-        offer, _ = tcp_for_object(target, orn, g, dyaw)
-        self.offer_orn = orn2
         self.held = self.plant.grasped_body()
         self.state = "carry"
         self.detector: PullDetector | None = None
@@ -121,15 +130,31 @@ class Handover(Skill):
         if self.held is None:
             self.failure = ("SLIPPED", "nothing is held between the fingers")
             return
-        # The back-off after the release: from the handover pose, away from the person and 3 cm up.
-        back = offer - self.pull * self.spec.retreat_m + np.array([0.0, 0.0, 0.03])
-        for label, p_, o_ in (("carry height", up, orn), ("above the handover pose", across, orn2), ("handover pose", offer, orn2),
-                              ("back-off pose", back, orn2)):
-            ok, _ = arm.reachable(p_, o_)
-            if not ok:
-                self.failure = ("IK_UNREACHABLE", f"{label} {np.round(p_, 3).tolist()} is out of reach "
-                                f"({unreachable_why(arm, p_, o_)})")
+        ok, _ = arm.reachable(up, orn)
+        if not ok:
+            self.failure = ("IK_UNREACHABLE", f"carry height {np.round(up, 3).tolist()} is out of reach "
+                            f"({unreachable_why(arm, up, orn)})")
+            return
+        tries = turns if self.spec.object_ahead and abs(ahead) > 0.005 else turns[:1]
+        for k, turn in enumerate(tries):
+            across, orn2 = tcp_for_object([target[0], target[1], carry_z], orn, g, turn)
+            offer, _ = tcp_for_object(target, orn, g, turn)
+            # The back-off after the release: from the handover pose, away from the person and 3 cm up.
+            back = offer - self.pull * self.spec.retreat_m + np.array([0.0, 0.0, 0.03])
+            missed = None
+            for label, p_, o_ in (("above the handover pose", across, orn2), ("handover pose", offer, orn2),
+                                  ("back-off pose", back, orn2)):
+                if not arm.reachable(p_, o_)[0]:
+                    missed = ("IK_UNREACHABLE", f"{label} {np.round(p_, 3).tolist()} is out of reach "
+                              f"({unreachable_why(arm, p_, o_)})")
+                    break
+            if missed is None:
+                break
+            if k == len(tries) - 1:
+                self.failure = missed
                 return
+        self.offer_orn = orn2
+        self.object_side = "ahead" if (ahead >= 0) == (turn == dyaw) or abs(ahead) <= 0.005 else "behind"
         self.moves = [(up, orn), (across, orn2), (offer, orn2)]
         self.motion = arm.move_to(*self.moves.pop(0), self.spec.speed_mps)
         self.samples: deque = deque(maxlen=30)

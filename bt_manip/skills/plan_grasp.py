@@ -6,11 +6,23 @@ from typing import Literal
 
 import numpy as np
 from py_trees.common import Status
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
 from .base import Skill
-from .types import ObjectEstimate
+from .types import Grasp, ObjectEstimate
+
+
+def label_of(g: Grasp) -> str:
+    """``top yaw 270``, ``handle +``: the kind, then the planner's label of the candidate."""
+    label = g.meta.get("label", "") or g.kind
+    return label if label.startswith(g.kind) else f"{g.kind} {label}"
+
+
+def handover_ahead_m(g: Grasp) -> float:
+    """How far (m) the held object's centre lies ahead of the TCP along the hand's x axis, the axis
+    ``handover`` turns toward the person (0 for a grasp centred on the object)."""
+    return float(g.meta.get("object_in_tcp_m", (0.0, 0.0, 0.0))[0])
 
 
 class PlanGraspSpec(NodeSpec):
@@ -29,6 +41,25 @@ class PlanGraspSpec(NodeSpec):
     mass_kg: float | None = Field(None, gt=0, le=20.0, description="Object mass (kg); default: volume x density.")
     density_kg_m3: float = Field(1000.0, gt=10, le=20000, description="Density assumed when mass_kg is not given.")
     standoff_m: float = Field(0.10, ge=0.02, le=0.30, description="Pre-grasp standoff checked for reach (m).")
+    kinds: tuple[Literal["top", "side", "handle"], ...] | None = Field(
+        None, min_length=1, description="Keep only grasps of these kinds (top, side, handle); all when omitted.")
+    handle_side: Literal["+", "-"] | None = Field(
+        None, description="Keep only handle grasps with the hand turned this way ('handle +' or 'handle -' in the "
+        "feedback: '+' has the hand's x axis pointing from the handle into the mug's body, '-' away from it).")
+    min_width_m: float = Field(0.0, ge=0.0, le=0.08, description="Keep only grasps at least this wide between the "
+                               "fingers (m).")
+    max_width_m: float = Field(0.08, gt=0.0, le=0.08, description="Keep only grasps at most this wide (m).")
+    for_handover: bool = Field(False, description="Rank first the grasps that hold the object's body out in front of "
+                               "the fingers along the hand's x axis: the handover skill turns that axis toward the "
+                               "person, so their hand meets the object, not the fingers.")
+
+    @model_validator(mode="after")
+    def _widths(self) -> "PlanGraspSpec":
+        if self.min_width_m > self.max_width_m:
+            raise ValueError(f"min_width_m {self.min_width_m} m is above max_width_m {self.max_width_m} m")
+        if self.handle_side is not None and self.kinds is not None and "handle" not in self.kinds:
+            raise ValueError("handle_side selects handle grasps, but kinds leaves handle grasps out")
+        return self
 
     def cross_check(self, task):
         lim = task.safety.max_grip_force_n
@@ -45,7 +76,9 @@ class PlanGrasp(Skill):
     SUCCESS when at least one grasp survives (the ranked list is written to ``output``; with the
     force-closure planner, grasps found reachable by IK come first); FAILURE with ``NO_GRASP`` when
     every candidate is too wide for the 80 mm stroke, reaches into the table, hits other objects,
-    is not force closure, or (heuristic) the object is too heavy for the grip. Never RUNNING.
+    is not force closure, or (heuristic) the object is too heavy for the grip, or when none passes
+    the preferences (``kinds``, ``handle_side``, the width range: the message says what each left
+    out). ``for_handover`` reorders the list, reachable grasps still first. Never RUNNING.
     """
 
     def setup(self, **kwargs) -> None:
@@ -71,16 +104,46 @@ class PlanGrasp(Skill):
             why = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in stats.items() if v and k != "candidates")
             return self.fail("NO_GRASP", f"{est.name} ({est.shape}): none of {stats['candidates']} candidates "
                              f"is usable ({why or 'no candidates for this shape'})")
+        kept, dropped = self.preferred(grasps)
+        if not kept:
+            have = sorted({label_of(g) for g in grasps})
+            return self.fail("NO_GRASP", f"{est.name}: none of the {len(grasps)} usable grasps passes the "
+                             f"preferences ({'; '.join(dropped)}); usable: {', '.join(have)}")
+        grasps = kept
+        if s.for_handover:
+            # Stable: the planner's order (reachable first, then quality) within equal offsets.
+            grasps = sorted(grasps, key=lambda g: (g.reachable is False, -round(handover_ahead_m(g), 3)))
         self.write("output", grasps)
         b = grasps[0]
         reach = {True: "reachable", False: "unreachable", None: "reach unchecked"}[b.reachable]
-        label = b.meta.get("label", "") or b.kind
-        if not label.startswith(b.kind):
-            label = f"{b.kind} {label}"
+        label = label_of(b)
+        if s.for_handover:
+            label += f", body {handover_ahead_m(b):+.3f} m ahead of the fingers"
         self.feedback_message = (f"{len(grasps)} grasps ({s.planner}) [best {label}, "
                                  f"width {b.width_m:.3f} m, quality {b.quality:.2f}, {reach}; "
                                  f"{stats.get('reachable', 0)} reachable of {stats.get('ik_checks', 0)} checked]")
         return Status.SUCCESS
+
+    def preferred(self, grasps: list[Grasp]) -> tuple[list[Grasp], list[str]]:
+        """The grasps that pass ``kinds``, ``handle_side`` and the width range, in order; and for each
+        test that removed some, what it removed."""
+        s = self.spec
+        tests = []
+        if s.kinds is not None:
+            tests.append((f"kinds {', '.join(s.kinds)}", lambda g: g.kind in s.kinds))
+        if s.handle_side is not None:
+            tests.append((f"handle_side {s.handle_side}",
+                          lambda g: g.kind == "handle" and label_of(g).endswith(s.handle_side)))
+        if s.min_width_m > 0 or s.max_width_m < 0.08:
+            tests.append((f"width {s.min_width_m:.3f}-{s.max_width_m:.3f} m",
+                          lambda g: s.min_width_m - 1e-9 <= g.width_m <= s.max_width_m + 1e-9))
+        dropped = []
+        for text, ok in tests:
+            out = [g for g in grasps if ok(g)]
+            if len(out) < len(grasps):
+                dropped.append(f"{text} left out {len(grasps) - len(out)}")
+            grasps = out
+        return grasps, dropped
 
     def obstacle_points(self, target: str) -> np.ndarray:
         """Points of everything but the target, the table and the robot in the latest camera frame."""

@@ -730,7 +730,7 @@ def sort_diagnostics(diags: list[Diagnostic], files: list[str]) -> list[Diagnost
 
 
 #: Fields of a success criterion that name objects of the scene (one name, or a list of names).
-CRITERION_OBJECT_FIELDS = ("object", "objects", "container")
+CRITERION_OBJECT_FIELDS = ("object", "objects", "container", "support")
 
 
 def _criterion_objects(c: CriterionUse, names: set[str], scene_label: str | None, doc: Doc) -> list[Diagnostic]:
