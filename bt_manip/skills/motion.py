@@ -55,6 +55,9 @@ class MotionSkill(Skill):
         self.phase = -1
         self.motion = None
         self.plan_failed: tuple[str, str] | None = None
+        #: Why a phase ran slower than it asked, once per cause (see :meth:`speed_notes`).
+        self._slow: dict[str, str] = {}
+        self._cap_low = math.inf
         self.plan()
         if self.plan_failed is None:
             self._next_phase()
@@ -80,22 +83,60 @@ class MotionSkill(Skill):
         if self.motion is not None:
             self.feedback_message = (f"done [{self.phase + 1}/{len(self.phases)} phases, final error "
                                      f"{self.motion.final_error_m * 1000:.2f} mm]")
+        self._note_slow_phase()
+        if self.motion is not None and self._slow:
+            self.feedback_message = self.feedback_message[:-1] + "; " + "; ".join(self._slow.values()) + "]"
         self.phase += 1
         if self.phase < len(self.phases):
             label, pos, orn, speed = self.phases[self.phase]
             self.motion = self.plant.arm.move_to(pos, orn, speed, pos_tol_m=self.phase_tol_m.get(label, 0.002))
+            self._note_capped_request(label, speed)
+            self._cap_low = math.inf
         else:
             self.motion = None
+
+    # -- speed: say when a phase could not go as fast as it asked ------------------------------
+    def _note_capped_request(self, label: str, speed: float) -> None:
+        lim = getattr(self.ctx.safety, "max_tcp_speed_mps", None)
+        if lim is not None and speed > lim + 1e-9 and "limit" not in self._slow:
+            self._slow["limit"] = (f"{label} asked {speed:.2f} m/s, above the safety limit max_tcp_speed_mps "
+                                   f"{lim:.2f} m/s: capped")
+        m = self.motion
+        v_reach = math.sqrt(max(0.0, m.accel_mps2 * m.length))  # accelerate half way, brake the rest
+        if v_reach < 0.9 * min(speed, lim or speed) and "short" not in self._slow:
+            self._slow["short"] = (f"{label} asked {speed:.2f} m/s over {m.length:.3f} m: at "
+                                   f"{m.accel_mps2:.1f} m/s^2 it peaks at {v_reach:.2f} m/s")
+
+    def _note_slow_phase(self) -> None:
+        """After a phase: the separation law (a person near) held the arm below the speed it asked."""
+        if self.motion is None or not self.phases or self.phase < 0:
+            return
+        asked = self.phases[self.phase][3]
+        if self._cap_low < 0.98 * asked and "person" not in self._slow:
+            self._slow["person"] = (f"{self.phases[self.phase][0]} asked {asked:.2f} m/s; the separation law "
+                                    f"held it to {self._cap_low:.2f} m/s (a person near)")
+
+    def speed_notes(self) -> list[str]:
+        """Why phases went slower than they asked (a safety limit, a short stroke, a person near);
+        :meth:`poll` appends them to the final feedback, so the report has them too."""
+        return list(self._slow.values())
 
     def poll(self) -> Status:
         if self.plan_failed is not None:
             return self.fail(*self.plan_failed)
         while True:
             if self.motion is None:
-                return self.on_finished()
+                status = self.on_finished()
+                notes = "; ".join(self.speed_notes())
+                if notes and notes not in self.feedback_message:
+                    self.feedback_message += f" ({notes})"
+                return status
             label = self.phases[self.phase][0]
             m = self.motion
             if m.state == "running":
+                cap = getattr(getattr(self.plant, "safety", None), "commanded_cap_mps", math.inf)
+                if m.v > 0.0 or m.s > 0.0:
+                    self._cap_low = min(self._cap_low, cap)
                 early = self.check_during(label)
                 if early is not None:
                     self.plant.arm.cancel()
