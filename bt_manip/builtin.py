@@ -11,7 +11,7 @@ from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
 from .safety import reset as safety_reset
 from .skills import (approach, close_gripper, detect_object, detect_objects, handover, lift, move_home, open_gripper, place,
-                     plan_grasp, plan_place, retreat, transport)
+                     plan_grasp, plan_place, push, retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -52,6 +52,7 @@ def register_builtins(reg: Registry) -> None:
     reg.register("place", place.PlaceSpec, place.Place, motion=True)
     reg.register("move_home", move_home.MoveHomeSpec, move_home.MoveHome, motion=True)
     reg.register("handover", handover.HandoverSpec, handover.Handover, motion=True)
+    reg.register("push", push.PushSpec, push.Push, motion=True)
     reg.register("reset_estop", safety_reset.ResetEstopSpec, safety_reset.ResetEstop)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
