@@ -56,6 +56,27 @@ def test_push_moves_the_box_the_distance_asked(tmp_path, seed, direction):
     assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 20
 
 
+def test_push_along_the_long_side_follows_the_box(tmp_path):
+    spec = _load(tmp_path, """\
+        task: t
+        scene: {SIM}/table_boxes.yaml
+        tree:
+          sequence:
+            - detect_object: {target: base, output: "{b}"}
+            - push: {object: "{b}", direction: [0, 1], frame: long_side, distance_m: 0.04}
+        """)
+    obs = _Final()
+    r = run_task(spec, seed=2, observers=[obs])
+    assert r["exit_code"] == 0, r.get("failure")
+    from bt_manip.plant.geometry import quat_to_matrix
+
+    start = np.array(r["objects"]["base"]["initial_position_m"])
+    moved = np.array(obs.poses["base"][0])[:2] - start[:2]
+    long_axis = quat_to_matrix(obs.poses["base"][1])[:2, 0]  # the scene's x: the 0.14 m side
+    assert abs(moved @ long_axis) < 0.01  # across the long side, not along it
+    assert np.linalg.norm(moved) == pytest.approx(0.04, abs=0.01)
+
+
 def test_push_refuses_an_object_too_tall_for_the_palm(tmp_path):
     spec = _load(tmp_path, """\
         task: t

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 from py_trees.common import Status
+from typing import Literal
+
 from pydantic import Field, field_validator
 
 from ..grasping import gripper
@@ -33,7 +35,11 @@ class PushSpec(NodeSpec):
     """Push ``object`` ``distance_m`` along ``direction`` with the closed fingertips."""
 
     object: BBReadOf("ObjectEstimate") = Field(..., description="Blackboard key of the ObjectEstimate of the object to push.")
-    direction: tuple[float, float] = Field(..., description="Horizontal direction to push in (world x, y; normalised).")
+    direction: tuple[float, float] = Field(..., description="Horizontal direction to push in (x, y; normalised), "
+                                           "in the world, or in the object's frame (see frame).")
+    frame: Literal["world", "long_side"] = Field("world", description="world: direction in world x, y; long_side: "
+                                                 "x along the object's longer horizontal side (as its estimate "
+                                                 "fits it), y across it.")
     distance_m: float = Field(0.05, gt=0.0, le=0.25, description="How far to move the object (m).")
     height_m: float | None = Field(None, ge=0.005, le=0.15, description="Fingertip height above the surface the "
                                    "object stands on while pushing (m); default: as low as lets the palm pass 5 mm "
@@ -75,6 +81,11 @@ class Push(MotionSkill):
         est: ObjectEstimate = self.read("object")
         s = self.spec
         d = np.array(s.direction, dtype=float)
+        if s.frame == "long_side":
+            yaw = est.yaw_rad + (0.0 if est.size_m.get("x_m", 0.0) >= est.size_m.get("y_m", 0.0) else math.pi / 2)
+            c_, s_ = math.cos(yaw), math.sin(yaw)
+            d = np.array([c_ * d[0] - s_ * d[1], s_ * d[0] + c_ * d[1]])
+        self.world_dir = d
         c = np.array(est.position_m[:2])
         reach = extent_along(est, d)
         half_tip = gripper.FINGER_HALF_X  # the closed pair's half depth along the push
@@ -145,7 +156,8 @@ class Push(MotionSkill):
 
     def on_finished(self) -> Status:
         s = self.spec
-        self.feedback_message = (f"pushed {self.pushed} {s.distance_m:.3f} m along [{s.direction[0]:.2f}, "
-                                 f"{s.direction[1]:.2f}]" + (f" ({'; '.join(self.speed_notes())})"
-                                                             if self.speed_notes() else ""))
+        d = self.world_dir
+        notes = "; ".join(self.speed_notes())
+        self.feedback_message = (f"pushed {self.pushed} {s.distance_m:.3f} m along [{d[0]:.2f}, {d[1]:.2f}]"
+                                 + (f" ({notes})" if notes else ""))
         return Status.SUCCESS
