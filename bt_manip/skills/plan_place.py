@@ -51,8 +51,8 @@ class PlanPlaceSpec(NamedTargetSpec):
     output: BBWriteOf("PlaceTarget") = Field(..., description="Blackboard key that receives the PlaceTarget.")
     clearance_m: float = Field(0.012, ge=0.0, le=0.1, description="Free gap kept to walls and to other objects (m).")
     grid_m: float = Field(0.01, gt=0.002, le=0.05, description="Spacing of the candidate spots (m).")
-    align_yaw: bool = Field(True, description="On a support: turn the object to the support's yaw (a box on a "
-                            "box, edges aligned; modulo a half turn).")
+    align_yaw: bool = Field(True, description="On a support: turn a box on a box so that their long sides are "
+                            "along each other (modulo a half turn); otherwise the hand's yaw is kept.")
 
     @model_validator(mode="after")
     def _one_place(self) -> "PlanPlaceSpec":
