@@ -154,7 +154,6 @@ class Handover(Skill):
                 self.failure = missed
                 return
         self.offer_orn = orn2
-        self.object_side = "ahead" if (ahead >= 0) == (turn == dyaw) or abs(ahead) <= 0.005 else "behind"
         self.moves = [(up, orn), (across, orn2), (offer, orn2)]
         self.motion = arm.move_to(*self.moves.pop(0), self.spec.speed_mps)
         self.samples: deque = deque(maxlen=30)
