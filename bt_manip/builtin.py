@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from . import criteria
-from .conditions import check, human_clear, object_in_gripper
+from .conditions import check, human_clear, object_in_gripper, wait_until
 from .control import composites as comp
 from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
 from .safety import reset as safety_reset
-from .skills import (approach, close_gripper, detect_object, handover, lift, move_home, open_gripper, place,
-                     plan_grasp, plan_place, retreat, transport)
+from .skills import (approach, close_gripper, detect_object, detect_objects, handover, lift, move_home, open_gripper, place,
+                     plan_grasp, plan_place, push, retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -37,8 +37,10 @@ def register_builtins(reg: Registry) -> None:
     reg.register("object_in_gripper", object_in_gripper.ObjectInGripperSpec, object_in_gripper.ObjectInGripper)
     reg.register("human_clear", human_clear.HumanClearSpec, human_clear.HumanClear)
     reg.register("check", check.CheckSpec, check.Check)
+    reg.register("wait_until", wait_until.WaitUntilSpec, wait_until.make_wait_until)
     # skills
     reg.register("detect_object", detect_object.DetectObjectSpec, detect_object.DetectObject)
+    reg.register("detect_objects", detect_objects.DetectObjectsSpec, detect_objects.DetectObjects)
     reg.register("plan_grasp", plan_grasp.PlanGraspSpec, plan_grasp.PlanGrasp)
     reg.register("plan_place", plan_place.PlanPlaceSpec, plan_place.PlanPlace)
     reg.register("approach", approach.ApproachSpec, approach.Approach, motion=True)
@@ -50,9 +52,11 @@ def register_builtins(reg: Registry) -> None:
     reg.register("place", place.PlaceSpec, place.Place, motion=True)
     reg.register("move_home", move_home.MoveHomeSpec, move_home.MoveHome, motion=True)
     reg.register("handover", handover.HandoverSpec, handover.Handover, motion=True)
+    reg.register("push", push.PushSpec, push.Push, motion=True)
     reg.register("reset_estop", safety_reset.ResetEstopSpec, safety_reset.ResetEstop)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)
+    reg.register_criterion("object_on", criteria.ObjectOnSpec, criteria.object_on)
     reg.register_criterion("handed_over", criteria.HandedOverSpec, criteria.handed_over)
     reg.register_criterion("all_in_container", criteria.AllInContainerSpec, criteria.all_in_container)
