@@ -15,6 +15,13 @@ Two ways to load one, and no other (nothing is ever imported from the current di
 
 A plugin that cannot be found, fails to import, has no ``register``, raises in it, or registers a
 name that is taken is invalid input: exit code 2, with the plugin's file named.
+
+Trust. A task's plugin file must lie inside the task's project (see :mod:`bt_manip.spec.paths`);
+``bt validate`` and ``bt schema --task`` read it without running it
+(:mod:`bt_manip.spec.plugin_ast`) unless ``--trust-plugins`` is given; ``bt run`` and ``bt eval``
+import it. An installed entry point that fails to load does not stop anything that does not use
+it: it is recorded in :attr:`Registry.broken` and named in the error of a task that uses a node
+kind nobody registered.
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Callable
 
-from .errors import Diagnostic, SourcePos, TaskError
+from .errors import Diagnostic, SourcePos
 from .registry import Registry, RegistryError, default_registry
 
 ENTRY_POINT_GROUP = "bt_manip.skills"
@@ -107,13 +114,18 @@ def load_plugin_file(registry: Registry, path: Path, display: str) -> None:
 
 
 def load_task_plugins(
-    registry: Registry, items: list[Any], task_file: Path, pos_of: Callable[[int], SourcePos | None]
+    registry: Registry, items: list[Any], task_file: Path, pos_of: Callable[[int], SourcePos | None],
+    *, trust: bool = True,
 ) -> tuple[list[str], list[Diagnostic]]:
     """Load the plugin files a task lists (``plugins:``), relative to the task file.
 
-    Returns the resolved paths loaded and one diagnostic per plugin that failed, positioned at the
-    task line that lists it.
+    With ``trust`` each is imported and its ``register`` run; without, it is read without running
+    it (:func:`bt_manip.spec.plugin_ast.register_static`). Returns the resolved paths loaded and
+    one diagnostic per plugin that failed, positioned at the task line that lists it.
     """
+    from .spec.paths import escape_problem
+    from .spec.plugin_ast import StaticProblem, register_static
+
     loaded: list[str] = []
     errors: list[Diagnostic] = []
     for i, item in enumerate(items):
@@ -129,24 +141,46 @@ def load_task_plugins(
         if str(real) in loaded:
             errors.append(Diagnostic(pos_of(i), where, f"plugin {item} is listed twice"))
             continue
+        escape = escape_problem(real, task_file, "plugin file")
+        if escape:
+            errors.append(Diagnostic(pos_of(i), where, escape))
+            continue
+        if real.suffix != ".py":
+            errors.append(Diagnostic(pos_of(i), where, f"plugin {item} ({real}) is not a Python file (.py)"))
+            continue
         try:
-            load_plugin_file(registry, path, item)
-        except PluginProblem as exc:
+            if trust:
+                load_plugin_file(registry, path, item)
+            else:
+                register_static(registry, real, item)
+        except (PluginProblem, StaticProblem) as exc:
             errors.append(Diagnostic(pos_of(i), where, f"plugin {item} ({real}) {exc}"))
             continue
         loaded.append(str(real))
     return loaded, errors
 
 
-def load_entry_points(registry: Registry) -> None:
-    """Register every plugin of the entry-point group ``bt_manip.skills``; raise :class:`TaskError`."""
+def load_entry_points(registry: Registry) -> list[Diagnostic]:
+    """Register every plugin of the entry-point group ``bt_manip.skills``.
+
+    One that fails (to import, to register) is left out and returned as a diagnostic, also kept
+    in ``registry.broken``: only a task that uses a kind it would have registered fails (with the
+    plugin's error named), not every command."""
     errors = []
-    for ep in sorted(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
+    try:
+        eps = sorted(importlib.metadata.entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name)
+    except Exception as exc:  # noqa: BLE001 - broken metadata of some installed distribution
+        eps = []
+        errors.append(Diagnostic(None, "plugins", f"cannot list the entry points {ENTRY_POINT_GROUP}: "
+                                                  f"{type(exc).__name__}: {exc}"))
+    for ep in eps:
         dist = getattr(getattr(ep, "dist", None), "name", None) or "?"
         label = f"entry point '{ep.name} = {ep.value}' (group {ENTRY_POINT_GROUP}, distribution {dist})"
         try:
             obj = ep.load()
-        except Exception as exc:  # noqa: BLE001
+        except BaseException as exc:  # noqa: BLE001 - even sys.exit in a plugin leaves the others usable
+            if isinstance(exc, KeyboardInterrupt):
+                raise
             errors.append(Diagnostic(None, "plugins", f"{label} failed to import: {type(exc).__name__}: {exc}"))
             continue
         file = getattr(obj, "__file__", None) or getattr(sys.modules.get(getattr(obj, "__module__", "")), "__file__", None)
@@ -154,16 +188,20 @@ def load_entry_points(registry: Registry) -> None:
         if register is None:
             errors.append(Diagnostic(None, "plugins", f"{label} ({file}) defines no function register(registry)"))
             continue
+        trial = registry.copy()  # a register() that fails part-way leaves none of its kinds
         try:
-            call_register(registry, register, f"entry point {ep.name} ({dist})", file)
+            call_register(trial, register, f"entry point {ep.name} ({dist})", file)
         except PluginProblem as exc:
             errors.append(Diagnostic(None, "plugins", f"{label} ({file}) {exc}"))
-    if errors:
-        raise TaskError(errors)
+            continue
+        registry.adopt(trial)
+    registry.broken = registry.broken + tuple(errors)
+    return errors
 
 
 def base_registry() -> Registry:
-    """Built-in kinds plus every installed entry-point plugin: what every task starts from."""
+    """Built-in kinds plus every installed entry-point plugin that loads: what every task starts
+    from. Entry points that fail are in ``registry.broken``."""
     reg = default_registry()
     load_entry_points(reg)
     return reg

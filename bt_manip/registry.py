@@ -63,13 +63,22 @@ class Registry:
         self._criteria: dict[str, CriterionType] = {}
         #: Where registrations come from right now ('builtin' or a plugin file); set by loaders.
         self.current_source = "builtin"
+        #: Installed entry-point plugins that failed to load (diagnostics); tasks that use a kind
+        #: nobody registered name them.
+        self.broken: tuple = ()
 
     def copy(self) -> "Registry":
         """A new registry with the same entries (plugins of one task do not leak into another)."""
         out = Registry()
         out._nodes = dict(self._nodes)
         out._criteria = dict(self._criteria)
+        out.broken = self.broken
         return out
+
+    def adopt(self, other: "Registry") -> None:
+        """Take every entry of ``other`` (a copy of this registry that a plugin registered into)."""
+        self._nodes = dict(other._nodes)
+        self._criteria = dict(other._criteria)
 
     # -- nodes -----------------------------------------------------------------------------
     def register(

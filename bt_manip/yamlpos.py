@@ -9,11 +9,18 @@ that:
 * only plain data is built: any tag other than str/int/float/bool/null/map/seq is refused, so
   ``!!python/object`` and friends never construct anything;
 * aliases are expanded under a node budget, so an alias bomb is refused quickly;
+* every number is finite: ``.nan`` and ``.inf`` are refused at their line:col (no task or scene
+  field means "unbounded" or "unknown" with them);
+* size is bounded before any work: a file over :data:`MAX_FILE_BYTES` is refused unread, and a
+  document of more than :data:`MAX_NODES` values is refused as soon as the count passes it (with
+  a message that says whether aliases made it that large). Parsing uses libyaml when PyYAML has
+  it, so a file just under the limit is read in well under a second;
 * every value and key keeps its position, addressed by its path in the document.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,6 +34,12 @@ from .errors import Diagnostic, SourcePos, TaskError, format_path
 #: Upper bound on the number of nodes built from one file, aliases expanded. A task tree of a few
 #: hundred nodes is far below it; a "billion laughs" document is far above.
 MAX_NODES = 50_000
+#: Largest task, library or scene file read (bytes). The largest shipped file is under 5 kB; a
+#: file of a megabyte holds thousands of nodes, beyond any hand-written task.
+MAX_FILE_BYTES = 1_000_000
+#: Errors from libyaml are re-read with PyYAML's own parser for its clearer messages (it names the
+#: tab in "found character '\t'") when the file is at most this large.
+_REPARSE_BYTES = 200_000
 #: Deepest nesting of mappings and lists accepted (a task tree a hundred levels deep is far below).
 MAX_DEPTH = 200
 
@@ -78,23 +91,33 @@ def _pos(file: str, node: Node) -> SourcePos:
 
 
 class _Builder:
-    def __init__(self, file: str):
+    def __init__(self, file: str, max_items: dict[Path_, tuple[int, str]] | None = None):
         self.file = file
         self.doc = Doc(file, None)
         self.count = 0
+        #: How many of the nodes built are copies made by expanding an alias.
+        self.expanded = 0
         self.constructor = SafeConstructor()
+        self.max_items = max_items or {}
+        self._seen: set[int] = set()
 
     def build(self, node: Node, path: Path_) -> Any:
         if len(path) > MAX_DEPTH:
             raise TaskError.at(_pos(self.file, node), format_path(path[:3]) + "...",
                                f"nesting deeper than {MAX_DEPTH} levels; refused")
         self.count += 1
+        if id(node) in self._seen:
+            self.expanded += 1
+        else:
+            self._seen.add(id(node))
         if self.count > MAX_NODES:
-            raise TaskError.at(
-                _pos(self.file, node),
-                format_path(path),
-                f"document expands to more than {MAX_NODES} nodes (alias bomb?); refused",
-            )
+            if self.expanded * 2 > self.count:
+                why = (f"its aliases expand to more than {MAX_NODES} nodes ({self.expanded} of them copies "
+                       "made by '*' references: an alias bomb?); refused")
+            else:
+                why = (f"the document holds more than {MAX_NODES} values; task, library and scene files "
+                       f"are limited to {MAX_NODES}: refused")
+            raise TaskError.at(_pos(self.file, node), format_path(path), why)
         self.doc.marks[path] = _pos(self.file, node)
         if node.tag not in _ALLOWED_TAGS:
             raise TaskError.at(
@@ -128,25 +151,57 @@ class _Builder:
                 out[key] = self.build(value_node, path + (key,))
             return out
         if isinstance(node, SequenceNode):
+            limit = self.max_items.get(path)
+            if limit is not None and len(node.value) > limit[0]:
+                raise TaskError.at(_pos(self.file, node), format_path(path),
+                                   f"{len(node.value)} items; {limit[1]}: refused")
             return [self.build(item, path + (i,)) for i, item in enumerate(node.value)]
-        return self.constructor.construct_object(node, deep=True)
+        value = self.constructor.construct_object(node, deep=True)
+        if isinstance(value, float) and not math.isfinite(value):
+            self.doc.errors.append(Diagnostic(
+                _pos(self.file, node), format_path(path),
+                f"{node.value} is not a finite number: every number in a task or scene file must be "
+                "finite (no .nan or .inf)"))
+        return value
 
 
-def loads(text: str, file: str = "<string>", *, collect: bool = False) -> Doc:
+_FAST_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _compose(text: str) -> list:
+    """The YAML node graphs of ``text``: with libyaml, and on an error with PyYAML's parser (its
+    messages are clearer) unless the file is large."""
+    if _FAST_LOADER is yaml.SafeLoader:
+        return list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+    try:
+        return list(yaml.compose_all(text, Loader=_FAST_LOADER))
+    except yaml.YAMLError:
+        if len(text) > _REPARSE_BYTES:
+            raise
+    return list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+
+
+def loads(text: str, file: str = "<string>", *, collect: bool = False,
+          max_items: dict[Path_, tuple[int, str]] | None = None) -> Doc:
     """Parse one YAML document from ``text``; raise :class:`TaskError` on any problem.
 
-    With ``collect``, duplicate keys do not raise: they are in :attr:`Doc.errors` (the first
-    value of each key is kept), for the caller to report with the file's other errors.
+    With ``collect``, duplicate keys and numbers that are not finite do not raise: they are in
+    :attr:`Doc.errors` (the first value of each key is kept), for the caller to report with the
+    file's other errors. ``max_items`` limits the length of lists at given paths:
+    ``{("objects",): (200, "a scene holds at most 200 objects")}``.
     """
+    if len(text) > MAX_FILE_BYTES:
+        raise TaskError.at(SourcePos(file, 1, 1), "", f"file is {len(text)} characters long; task, library "
+                                                      f"and scene files are limited to {MAX_FILE_BYTES}: refused")
     try:
-        nodes = list(yaml.compose_all(text, Loader=yaml.SafeLoader))
+        nodes = _compose(text)
     except RecursionError:
         raise TaskError.at(SourcePos(file, 1, 1), "", f"nesting too deep to read (more than {MAX_DEPTH} "
                                                       "levels); refused") from None
     except yaml.reader.ReaderError as exc:  # a character YAML does not allow: no mark, a position
         before = text[: exc.position]
         pos = SourcePos(file, before.count("\n") + 1, exc.position - (before.rfind("\n") + 1) + 1)
-        ch = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        ch = exc.character if isinstance(exc.character, int) else ord(exc.character[:1] or "?")
         raise TaskError.at(pos, "", f"character #x{ch:04x} is not allowed in YAML") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -162,7 +217,7 @@ def loads(text: str, file: str = "<string>", *, collect: bool = False) -> Doc:
         raise TaskError.at(SourcePos(file, 1, 1), "", "file is empty")
     if len(nodes) > 1:
         raise TaskError.at(_pos(file, nodes[1]), "", "file holds more than one YAML document")
-    builder = _Builder(file)
+    builder = _Builder(file, max_items)
     try:
         builder.doc.data = builder.build(nodes[0], ())
     except TaskError as exc:  # refused: with the duplicate keys found before
@@ -172,15 +227,23 @@ def loads(text: str, file: str = "<string>", *, collect: bool = False) -> Doc:
     return builder.doc
 
 
-def load(path: str | Path, *, display: str | None = None, collect: bool = False) -> Doc:
+def load(path: str | Path, *, display: str | None = None, collect: bool = False,
+         max_items: dict[Path_, tuple[int, str]] | None = None) -> Doc:
     """Read and parse ``path``. ``display`` is the name used in messages (default: the path);
-    ``collect`` as for :func:`loads`."""
+    ``collect`` and ``max_items`` as for :func:`loads`. A file larger than
+    :data:`MAX_FILE_BYTES` is refused before it is read."""
     path = Path(path)
     name = display or str(path)
     try:
+        if path.is_dir():
+            raise TaskError.at(None, "", f"{path} is a directory, not a file")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise TaskError.at(SourcePos(name, 1, 1), "", f"file is {size} bytes; task, library and scene files "
+                                                          f"are limited to {MAX_FILE_BYTES} bytes: refused")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise TaskError.at(None, "", f"file not found: {path}") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError, OSError) as exc:
         raise TaskError.at(None, "", f"cannot read {path}: {exc}") from None
-    return loads(text, name, collect=collect)
+    return loads(text, name, collect=collect, max_items=max_items)

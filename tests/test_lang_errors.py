@@ -310,18 +310,18 @@ def test_error_catalogue(case, tmp_path, monkeypatch, capsys):
     assert not report.exists() and not (tmp_path / "runs").exists() and not (d / "pwned").exists()
 
 
-def test_alias_bomb_refused_quickly(tmp_path, capsys):
+def test_alias_bomb_refused_by_validate(tmp_path, capsys):
+    """`bt validate` refuses an alias bomb with exit 2 (the work it does is bounded by the node
+    budget: see test_yaml_errors.test_alias_bomb_refused_within_the_node_budget)."""
     lines = ["a0: &a0 [lol, lol, lol, lol, lol, lol, lol, lol, lol, lol]"]
     for i in range(1, 12):
         lines.append(f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]")
     p = tmp_path / "bomb.yaml"
     p.write_text("\n".join(lines + ["task: bomb", "tree: success"]) + "\n")
-    t0 = time.perf_counter()
     code = main(["validate", str(p)])
-    elapsed = time.perf_counter() - t0
     err = capsys.readouterr().err
-    assert code == 2 and elapsed < 2.0
-    assert f"error: {p}:" in err and "more than 50000 nodes (alias bomb?); refused" in err
+    assert code == 2
+    assert f"error: {p}:" in err and "aliases expand to more than 50000 nodes" in err and "alias bomb?" in err
 
 
 def test_cli_subprocess_exit_2_for_every_file_given(tmp_path):

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 
 import bt_manip
@@ -98,17 +96,27 @@ def test_python_tags_refused(write_task, tmp_path):
     assert not marker.exists()
 
 
-def test_alias_bomb_refused_quickly(write_task):
+def test_alias_bomb_refused_within_the_node_budget(write_task, monkeypatch):
+    """The refusal is bounded by work, not time: no more than MAX_NODES + 1 nodes are built."""
+    from bt_manip import yamlpos
+
     lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
     for i in range(1, 10):
         prev = f"*a{i - 1}"
         lines.append(f"a{i}: &a{i} [{', '.join([prev] * 9)}]")
     lines += ["task: bomb", "tree: success"]
     p = write_task("\n".join(lines) + "\n")
-    t0 = time.perf_counter()
+    built = []
+    real = yamlpos._Builder.build
+
+    def counting(self, node, path):
+        built.append(1)
+        return real(self, node, path)
+
+    monkeypatch.setattr(yamlpos._Builder, "build", counting)
     (msg,) = messages(p)
-    assert time.perf_counter() - t0 < 2.0
-    assert "alias bomb" in msg
+    assert "alias bomb" in msg and f"more than {yamlpos.MAX_NODES} nodes" in msg
+    assert len(built) <= yamlpos.MAX_NODES + 1
 
 
 def test_blackboard_read_before_write(write_task):

@@ -13,28 +13,35 @@ from .common import check_output
 def add_parser(sub, name):
     p = sub.add_parser(name, help="write the JSON schema of task files (for editors)")
     p.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
-    p.add_argument("--task", metavar="TASK", help="include the plugins and subtrees of this task")
+    p.add_argument("--task", metavar="TASK", help="include the plugins and subtrees of this task (its plugins "
+                                                  "are read without running them unless --trust-plugins)")
+    from .validate_cmd import add_trust_flags
+
+    add_trust_flags(p)
     return p
 
 
-def registry_and_subtrees(task: str | None):
+def registry_and_subtrees(task: str | None, *, trust_plugins: bool = True):
     """The registry (with the task's plugins) and the task's subtree parameters, by name."""
     if task is None:
         return base_registry(), None
     from ..spec.loader import load_task_library
 
-    return load_task_library(task)
+    return load_task_library(task, trust_plugins=trust_plugins)
 
 
-def schema_text(task: str | None = None) -> str:
-    registry, subtrees = registry_and_subtrees(task)
+def schema_text(task: str | None = None, *, trust_plugins: bool = False) -> str:
+    registry, subtrees = registry_and_subtrees(task, trust_plugins=trust_plugins)
     return json.dumps(task_schema(registry, subtrees), indent=2, default=str) + "\n"
 
 
 def main(args) -> int:
+    from .validate_cmd import apply_trust_flags
+
+    apply_trust_flags(args)
     if args.output:
         check_output("-o", args.output)
-    text = schema_text(args.task)
+    text = schema_text(args.task, trust_plugins=args.trust_plugins)
     if args.output:
         Path(args.output).write_text(text, encoding="utf-8")
         print(f"wrote {args.output}")

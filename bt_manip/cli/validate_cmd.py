@@ -1,4 +1,9 @@
-"""``bt validate FILE...``: load and check task files, library files and scene files; nothing runs."""
+"""``bt validate FILE...``: load and check task files, library files and scene files; nothing runs.
+
+A task's plugin files are read without running them (their kinds and literal field types and
+ranges are checked, see :mod:`bt_manip.spec.plugin_ast`); ``--trust-plugins`` imports them to
+check everything, their own validators too. ``--allow-path DIR`` lets files name files under DIR
+(see :mod:`bt_manip.spec.paths`)."""
 
 from __future__ import annotations
 
@@ -15,7 +20,24 @@ def add_parser(sub, name):
                                   "without running them")
     p.add_argument("tasks", nargs="+", metavar="FILE",
                    help="task, library or scene YAML files (a scene file has 'scene' and no 'tree')")
+    add_trust_flags(p)
     return p
+
+
+def add_trust_flags(p) -> None:
+    """``--trust-plugins`` and ``--allow-path`` (bt validate, bt schema)."""
+    p.add_argument("--trust-plugins", action="store_true",
+                   help="import the task's plugin files to check their nodes fully (runs their code); "
+                        "without it they are read, not run")
+    p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
+                   help="let task, library and scene files name files (plugins, includes, scenes, URDFs) "
+                        "under DIR as well as in their own project; repeatable")
+
+
+def apply_trust_flags(args) -> None:
+    from ..spec.paths import allow
+
+    allow(getattr(args, "allow_path", []) or [])
 
 
 def is_scene(path: str | Path) -> bool:
@@ -46,6 +68,8 @@ def scene_summary(path: str) -> str:
 
 
 def main(args) -> int:
+    apply_trust_flags(args)
+    trust = bool(getattr(args, "trust_plugins", False))
     bad = 0
     for path in args.tasks:
         try:
@@ -57,7 +81,7 @@ def main(args) -> int:
                 names = ", ".join(lib.subtrees.values()) or "none"
                 print(f"ok: {path} (library: subtrees {names}; bodies are checked where a task uses them)")
                 continue
-            spec = load_task(path)
+            spec = load_task(path, trust_plugins=trust)
         except TaskError as exc:
             print_error(exc)
             bad += 1
@@ -68,6 +92,13 @@ def main(args) -> int:
             extra.append(f"subtrees {', '.join(spec.subtrees)}")
         if spec.plugins:
             extra.append(f"{len(spec.plugins)} plugin{'s' if len(spec.plugins) > 1 else ''}")
+            if not trust:
+                from ..spec.plugin_ast import is_static
+
+                kinds = sorted({n.kind for n in spec.tree.walk() if is_static(type(n))})
+                if kinds:
+                    extra.append(f"plugin nodes {', '.join(kinds)} checked from the plugin's source without "
+                                 "running it (its own validators not run; --trust-plugins runs them)")
         print(f"ok: {path} ({spec.task}: {n} nodes{'; ' + '; '.join(extra) if extra else ''})")
     if bad:
         print(f"{bad} of {len(args.tasks)} files are invalid", file=sys.stderr)

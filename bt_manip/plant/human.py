@@ -25,15 +25,18 @@ import numpy as np
 import pybullet as p
 from pydantic import Field, field_validator, model_validator
 
-from ..spec.base import Spec
+from ..spec.base import SceneM, Spec
 from .panda import HAND_LINK
 
 if TYPE_CHECKING:  # pragma: no cover
     from .plant import Plant
 
 Range = tuple[float, float]
-Vec2 = tuple[float, float]
-Vec3 = tuple[float, float, float]
+#: A floor point or a world point (m), each coordinate within 10 m of the origin.
+Vec2 = tuple[SceneM, SceneM]
+Vec3 = tuple[SceneM, SceneM, SceneM]
+#: Longest wait or hold of one path step (s): far beyond any episode's sim-time limit.
+MAX_STEP_S = 3600.0
 
 UPPER_ARM_M = 0.30
 FOREARM_M = 0.27
@@ -76,10 +79,10 @@ class PathStep(Spec):
     @classmethod
     def _durations(cls, v):
         # A field validator: the error points at the field's own line:col.
-        if isinstance(v, tuple) and not 0 <= v[0] <= v[1]:
-            raise ValueError(f"range [{v[0]}, {v[1]}] must have 0 <= low <= high")
-        if isinstance(v, (int, float)) and v < 0:
-            raise ValueError(f"must be >= 0 (got {v})")
+        if isinstance(v, tuple) and not 0 <= v[0] <= v[1] <= MAX_STEP_S:
+            raise ValueError(f"range [{v[0]}, {v[1]}] must have 0 <= low <= high <= {MAX_STEP_S:g} s")
+        if isinstance(v, (int, float)) and not 0 <= v <= MAX_STEP_S:
+            raise ValueError(f"must be in [0, {MAX_STEP_S:g}] s (got {v})")
         return v
 
     @property

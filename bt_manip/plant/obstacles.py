@@ -13,12 +13,14 @@ from typing import TYPE_CHECKING
 import pybullet as p
 from pydantic import Field, field_validator
 
-from ..spec.base import Spec
+from ..spec.base import Rgba, SceneM, Spec
 
 if TYPE_CHECKING:  # pragma: no cover
     from .plant import Plant
 
-Vec3 = tuple[float, float, float]
+Vec3 = tuple[SceneM, SceneM, SceneM]
+#: Largest extent of an obstacle box along any axis (m).
+MAX_OBSTACLE_SIZE_M = 5.0
 
 
 class ObstacleSpec(Spec):
@@ -27,14 +29,14 @@ class ObstacleSpec(Spec):
     name: str = Field(..., pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="Name, for events and logs.")
     center_m: Vec3 = Field(..., description="Centre of the box (world, m).")
     size_m: Vec3 = Field(..., description="Full extents (x, y, z) in metres.")
-    color_rgba: tuple[float, float, float, float] = Field((0.45, 0.45, 0.45, 1.0), description="Colour "
+    color_rgba: Rgba = Field((0.45, 0.45, 0.45, 1.0), description="Colour "
                                                           "(red, green, blue, alpha), each 0-1.")
 
     @field_validator("size_m")
     @classmethod
     def _positive(cls, v: Vec3) -> Vec3:
-        if min(v) <= 0:
-            raise ValueError(f"every size must be > 0 (got {list(v)})")
+        if min(v) <= 0 or max(v) > MAX_OBSTACLE_SIZE_M:
+            raise ValueError(f"every size must be in (0, {MAX_OBSTACLE_SIZE_M:g}] m (got {list(v)})")
         return v
 
 

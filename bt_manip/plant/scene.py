@@ -6,8 +6,11 @@ seeded generator. Values that may be randomised (yaw, mass, friction, the partne
 either a number or a ``[low, high]`` range.
 
 Every mistake is reported as ``file:line:col: path: message`` before anything runs: the pydantic
-models check types and ranges, :func:`check_scene` checks what needs the whole scene (regions on
-the table, URDF files that exist, objects that fit their regions).
+models check types and ranges (every number finite, coordinates within 10 m of the origin, colours
+0-1, sizes above zero; docs/scenes.md lists the ranges), :func:`check_scene` checks what needs the
+whole scene (regions on the table, URDF files that exist, parse as a URDF and lie in the project or
+in pybullet_data, objects that fit their regions). A scene holds at most :data:`MAX_OBJECTS`
+objects, :data:`MAX_HUMANS` people and :data:`MAX_OBSTACLES` obstacles.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from typing import Annotated, ClassVar, Literal, Union
 from pydantic import Field, field_validator, model_validator
 
 from ..errors import Diagnostic, TaskError
-from ..spec.base import Spec
+from ..spec.base import DirComponent, Rgba, SceneM, Spec
 from ..spec.validate import validate
 from ..yamlpos import Doc, load
 from .human import HumanSpec
@@ -27,7 +30,22 @@ from .obstacles import ObstacleSpec
 
 Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
-Rgba = tuple[float, float, float, float]
+#: A point of the world (m), each coordinate within 10 m of the origin.
+PointM = tuple[SceneM, SceneM, SceneM]
+RangeM = tuple[SceneM, SceneM]
+Direction = tuple[DirComponent, DirComponent, DirComponent]
+#: Largest yaw accepted (rad): one turn either way (beyond, the value is almost surely in degrees).
+MAX_YAW_RAD = 6.2832
+
+#: Most objects one scene may hold: each is a body pybullet steps and a label the camera reports;
+#: a table holds a few dozen at most.
+MAX_OBJECTS = 200
+#: Most people one scene may hold.
+MAX_HUMANS = 20
+#: Most obstacles one scene may hold.
+MAX_OBSTACLES = 200
+#: Largest URDF file read to check it (bytes).
+MAX_URDF_BYTES = 20_000_000
 
 #: Object categories the camera's instance segmentation reports, and the shape model perception
 #: fits to each. ``container`` objects (a tray) are place targets, not things to pick.
@@ -49,22 +67,24 @@ def _check_range(r: Range | None) -> None:
         raise ValueError(f"low {r[0]} is above high {r[1]}")
 
 
-def _check_value(v: float | Range, low: float, high: float) -> None:
+def _check_value(v: float | Range, low: float, high: float, closed: bool = False) -> None:
     vals = v if isinstance(v, tuple) else (v,)
     if isinstance(v, tuple):
         _check_range(v)
     for x in vals:
-        if not (low < x <= high):
-            raise ValueError(f"must be in ({low}, {high}] (got {x})")
+        if not math.isfinite(x):
+            raise ValueError(f"must be a finite number (got {x})")
+        if not ((low <= x) if closed else (low < x)) or not x <= high:
+            raise ValueError(f"must be in {'[' if closed else '('}{low}, {high}] (got {x})")
 
 
-def _in(low: float, high: float):
-    """A field validator: a number or a [low, high] range, each value in (low, high]. As a field
-    validator (not a model one) its error points at the field's own line:col, and the other
-    fields of the same object are still checked."""
+def _in(low: float, high: float, closed: bool = False):
+    """A field validator: a number or a [low, high] range, each value in (low, high] ([low, high]
+    when ``closed``). As a field validator (not a model one) its error points at the field's own
+    line:col, and the other fields of the same object are still checked."""
     def check(cls, v):
         if v is not None:
-            _check_value(v, low, high)
+            _check_value(v, low, high, closed)
         return v
     return classmethod(check)
 
@@ -79,8 +99,8 @@ def _ordered(cls, v):
 class Region(Spec):
     """An axis-aligned rectangle on the table, in world metres."""
 
-    x_m: Range = Field(..., description="[low, high] x range (m).")
-    y_m: Range = Field(..., description="[low, high] y range (m).")
+    x_m: RangeM = Field(..., description="[low, high] x range (m).")
+    y_m: RangeM = Field(..., description="[low, high] y range (m).")
 
     _x_y_ordered = field_validator("x_m", "y_m")(classmethod(_ordered))
 
@@ -91,7 +111,7 @@ class ObjectBase(Spec):
         None, description="What the camera's segmentation calls it (cup, bottle, box, mug, tray, ...); "
         "it picks the shape model perception fits. Default: from the shape.")
     region: Region | None = Field(None, description="Placement region; the seed picks a point inside.")
-    position_m: tuple[float, float] | None = Field(None, description="Fixed (x, y) on the table (m).")
+    position_m: tuple[SceneM, SceneM] | None = Field(None, description="Fixed (x, y) on the table (m).")
     yaw_rad: float | Range = Field(0.0, description="Yaw (rad), or a [low, high] range.")
     friction: float | Range = Field(1.0, description="Lateral friction coefficient, or a [low, high] range.")
     color_rgba: Rgba = Field((0.85, 0.35, 0.2, 1.0), description="Colour (red, green, blue, alpha), each 0-1; "
@@ -105,7 +125,7 @@ class ObjectBase(Spec):
             raise ValueError(f"object '{self.name}': give exactly one of 'region' or 'position_m'")
         return self
 
-    _yaw_ordered = field_validator("yaw_rad")(classmethod(_ordered))
+    _yaw = field_validator("yaw_rad")(_in(-MAX_YAW_RAD, MAX_YAW_RAD, closed=True))
     _friction = field_validator("friction")(_in(0.0, 5.0))
 
     def footprint_radius_m(self) -> float:  # pragma: no cover - every shape overrides it
@@ -176,8 +196,9 @@ SceneObject = Annotated[Union[CylinderObject, BoxObject, UrdfObject], Field(disc
 
 
 class RobotSpec(Spec):
-    base_position_m: Vec3 = Field((0.0, 0.0, 0.625), description="Position of the Panda's base in the world (m).")
-    base_yaw_rad: float = Field(0.0, description="Yaw of the Panda's base about the world z axis (rad).")
+    base_position_m: PointM = Field((0.0, 0.0, 0.625), description="Position of the Panda's base in the world (m).")
+    base_yaw_rad: float = Field(0.0, ge=-MAX_YAW_RAD, le=MAX_YAW_RAD,
+                                description="Yaw of the Panda's base about the world z axis (rad).")
     finger_friction: float = Field(1.0, gt=0, le=5.0, description="Lateral friction coefficient of the finger pads.")
     wrist_force_noise_n: float = Field(
         0.0, ge=0, le=10.0, description="Standard deviation of white noise on each wrist force axis (N).")
@@ -185,32 +206,34 @@ class RobotSpec(Spec):
 
 class TableSpec(Spec):
     urdf: str = Field("table/table.urdf", description="Table URDF: relative to the scene file, else a pybullet_data path.")
-    position_m: Vec3 = Field((0.5, 0.0, 0.0), description="Position of the table URDF's origin (m); the top is centred above it.")
-    top_height_m: float = Field(0.625, gt=0, description="Height of the table top surface (m).")
-    size_m: tuple[float, float] = Field((1.5, 1.0), description="Extent (x, y) of the table top (m).")
+    position_m: PointM = Field((0.5, 0.0, 0.0), description="Position of the table URDF's origin (m); the top is centred above it.")
+    top_height_m: float = Field(0.625, gt=0, le=2.0, description="Height of the table top surface (m).")
+    size_m: tuple[Annotated[float, Field(gt=0, le=5.0)], Annotated[float, Field(gt=0, le=5.0)]] = Field(
+        (1.5, 1.0), description="Extent (x, y) of the table top (m), each in (0, 5].")
 
 
 class PhysicsSpec(Spec):
-    time_step_s: float = Field(1.0 / 240.0, gt=0, le=0.01, description="Physics step (s); the safety monitor runs at every step.")
+    time_step_s: float = Field(1.0 / 240.0, ge=1e-4, le=0.01, description="Physics step (s), in [0.0001, 0.01]; "
+                               "the safety monitor runs at every step.")
     solver_iterations: int = Field(50, ge=20, le=500, description="Iterations of pybullet's constraint solver per step.")
-    gravity_mps2: float = Field(9.81, gt=0, description="Gravity, pointing down the world z axis (m/s^2).")
+    gravity_mps2: float = Field(9.81, gt=0, le=30.0, description="Gravity, pointing down the world z axis (m/s^2).")
 
 
 class Intrinsics(Spec):
     """Pinhole intrinsics in pixels (OpenCV convention: x right, y down, principal point)."""
 
-    fx_px: float = Field(..., gt=1, description="Focal length along x (px).")
-    fy_px: float = Field(..., gt=1, description="Focal length along y (px).")
-    cx_px: float = Field(..., description="Principal point x (px).")
-    cy_px: float = Field(..., description="Principal point y (px).")
+    fx_px: float = Field(..., gt=1, le=100_000, description="Focal length along x (px).")
+    fy_px: float = Field(..., gt=1, le=100_000, description="Focal length along y (px).")
+    cx_px: float = Field(..., ge=0, le=1280, description="Principal point x (px).")
+    cy_px: float = Field(..., ge=0, le=960, description="Principal point y (px).")
 
 
 class CameraSpec(Spec):
     """A fixed RGB-D camera looking at the table (rendered headless on demand)."""
 
-    position_m: Vec3 = Field((0.95, 0.0, 1.45), description="Camera centre in the world (m).")
-    target_m: Vec3 = Field((0.45, 0.0, 0.63), description="Point the optical axis passes through (m).")
-    up: Vec3 = Field((0.0, 0.0, 1.0), description="World direction that is 'up' in the image.")
+    position_m: PointM = Field((0.95, 0.0, 1.45), description="Camera centre in the world (m).")
+    target_m: PointM = Field((0.45, 0.0, 0.63), description="Point the optical axis passes through (m).")
+    up: Direction = Field((0.0, 0.0, 1.0), description="World direction that is 'up' in the image.")
     width_px: int = Field(320, ge=32, le=1280, description="Image width (px).")
     height_px: int = Field(240, ge=32, le=960, description="Image height (px).")
     vertical_fov_deg: float | None = Field(None, gt=5, lt=150, description="Vertical field of view (deg); "
@@ -256,8 +279,8 @@ class HandoverPartnerSpec(Spec):
     and carries it back. ``behaviour: push`` pushes towards the robot instead, ``idle`` never pulls.
     """
 
-    rest_position_m: Vec3 = Field(..., description="Where the hand waits (m).")
-    pull_direction: Vec3 = Field(..., description="Direction the person pulls in (world, towards the person).")
+    rest_position_m: PointM = Field(..., description="Where the hand waits (m).")
+    pull_direction: Direction = Field(..., description="Direction the person pulls in (world, towards the person).")
     reach_radius_m: float = Field(0.35, gt=0, le=2.0, description="Object distance from the rest position "
                                   "at which the hand starts to reach (m).")
     reach_speed_mps: float = Field(0.3, gt=0, le=2.0, description="Speed of the hand as it reaches and returns (m/s).")
@@ -266,7 +289,9 @@ class HandoverPartnerSpec(Spec):
     pull_force_n: float | Range = Field((8.0, 20.0), description="Peak pull force (N).")
     ramp_s: float | Range = Field((0.1, 0.6), description="Time to ramp up to the peak force (s).")
     behaviour: Literal["take", "push", "idle"] = Field("take", description="take (pull), push, or idle.")
-    size_m: Vec3 = Field((0.09, 0.05, 0.025), description="Extent of the hand box (m).")
+    size_m: tuple[Annotated[float, Field(gt=0, le=0.5)], Annotated[float, Field(gt=0, le=0.5)],
+                  Annotated[float, Field(gt=0, le=0.5)]] = Field(
+        (0.09, 0.05, 0.025), description="Extent of the hand box (m), each in (0, 0.5].")
 
     @field_validator("pull_direction")
     @classmethod
@@ -287,13 +312,16 @@ class SceneSpec(Spec):
     robot: RobotSpec = Field(RobotSpec(), description="Where the Panda stands, finger friction, wrist sensor noise.")
     table: TableSpec = Field(TableSpec(), description="The table the objects stand on.")
     camera: CameraSpec = Field(CameraSpec(), description="The fixed RGB-D camera perception uses.")
-    objects: tuple[SceneObject, ...] = Field((), description="Things on the table; tasks name them.")
+    objects: tuple[SceneObject, ...] = Field((), max_length=MAX_OBJECTS,
+                                             description=f"Things on the table; tasks name them (at most {MAX_OBJECTS}).")
     handover_partner: HandoverPartnerSpec | None = Field(None, description="A hand that takes an object "
                                                          "from the robot (for handover).")
     min_separation_m: float = Field(0.03, ge=0, le=0.5, description="Free gap between placed objects (m).")
-    humans: tuple[HumanSpec, ...] = Field((), description="People in the scene (see bt_manip.plant.human).")
-    obstacles: tuple[ObstacleSpec, ...] = Field((), description="Unmodelled fixed boxes: no object, no "
-                                                "camera label (see bt_manip.plant.obstacles).")
+    humans: tuple[HumanSpec, ...] = Field((), max_length=MAX_HUMANS, description="People in the scene (see "
+                                          f"bt_manip.plant.human; at most {MAX_HUMANS}).")
+    obstacles: tuple[ObstacleSpec, ...] = Field((), max_length=MAX_OBSTACLES, description="Unmodelled fixed boxes: "
+                                                "no object, no camera label (see bt_manip.plant.obstacles; "
+                                                f"at most {MAX_OBSTACLES}).")
 
     @model_validator(mode="after")
     def _unique_names(self) -> "SceneSpec":
@@ -325,10 +353,57 @@ class LoadedScene:
         return str(cand) if cand.exists() else rel
 
 
-def _urdf_exists(scene_path: Path, rel: str) -> bool:
+def _pybullet_data() -> Path:
     import pybullet_data
 
-    return (scene_path.parent / rel).exists() or (Path(pybullet_data.getDataPath()) / rel).exists()
+    return Path(pybullet_data.getDataPath()).resolve()
+
+
+def urdf_problem(scene_path: Path, rel: str) -> str | None:
+    """Why the URDF file ``rel`` of the scene at ``scene_path`` cannot be used, or None.
+
+    The file is looked for next to the scene, then in pybullet_data; it must be a readable file of
+    at most :data:`MAX_URDF_BYTES` whose XML root is ``<robot>``, inside the scene's project (see
+    :mod:`bt_manip.spec.paths`) or pybullet_data."""
+    from ..spec.paths import allowed_roots, escape_problem, inside
+
+    if not rel.strip():
+        return "the URDF path is empty"
+    near = scene_path.parent / rel
+    data = _pybullet_data() / rel
+    target = near if near.exists() else data if data.exists() else None
+    if target is None:
+        return f"URDF file not found: {rel} (looked next to the scene and in pybullet_data)"
+    if not inside(target, allowed_roots(scene_path) + [_pybullet_data()]):
+        return escape_problem(target, scene_path, "URDF file")
+    return file_problem(target, "urdf", rel)
+
+
+def file_problem(target: Path, kind: str, shown: str) -> str | None:
+    """Why ``target`` is not a usable file of ``kind`` ('urdf': XML with a ``<robot>`` root;
+    'mesh': a non-empty .obj or .stl), or None."""
+    if target.is_dir():
+        return f"{shown} is a directory, not a file"
+    try:
+        size = target.stat().st_size
+        if size > MAX_URDF_BYTES:
+            return f"{shown} is {size} bytes; at most {MAX_URDF_BYTES} are read"
+        raw = target.read_bytes()
+    except OSError as exc:
+        return f"cannot read {shown}: {exc.strerror or exc}"
+    if kind == "mesh":
+        if target.suffix.lower() not in (".obj", ".stl"):
+            return f"{shown} is not a mesh file: a mesh is an .obj or .stl file"
+        return f"{shown} is empty" if not raw.strip() else None
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(raw)
+    except ET.ParseError as exc:
+        return f"{shown} is not a URDF file: it does not parse as XML ({exc})"
+    if root.tag != "robot":
+        return f"{shown} is not a URDF file: its XML root is <{root.tag}>, not <robot>"
+    return None
 
 
 def _footprint(o) -> tuple:
@@ -378,9 +453,9 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
     t = spec.table
     x0, x1 = t.position_m[0] - t.size_m[0] / 2, t.position_m[0] + t.size_m[0] / 2
     y0, y1 = t.position_m[1] - t.size_m[1] / 2, t.position_m[1] + t.size_m[1] / 2
-    if not _urdf_exists(path, t.urdf):
-        errs.append(Diagnostic(doc.pos(("table", "urdf")), "table.urdf",
-                               f"URDF file not found: {t.urdf} (looked next to the scene and in pybullet_data)"))
+    bad = urdf_problem(path, t.urdf)
+    if bad:
+        errs.append(Diagnostic(doc.pos(("table", "urdf")), "table.urdf", bad))
     for i, o in enumerate(spec.objects):
         base = ("objects", i)
         r = o.footprint_radius_m()
@@ -397,9 +472,9 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
                 errs.append(Diagnostic(doc.pos(base + ("position_m",)), f"objects[{i}].position_m",
                                        f"object '{o.name}' at ({x}, {y}) is not on the table top "
                                        f"x [{x0:.3f}, {x1:.3f}], y [{y0:.3f}, {y1:.3f}]"))
-        if isinstance(o, UrdfObject) and not _urdf_exists(path, o.urdf):
-            errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf",
-                                   f"URDF file not found: {o.urdf} (looked next to the scene and in pybullet_data)"))
+        bad = urdf_problem(path, o.urdf) if isinstance(o, UrdfObject) else None
+        if bad:
+            errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf", bad))
     # Objects at fixed positions must not interpenetrate: pybullet would push them apart at the start
     # (the regions' objects are kept clear of them, and of each other, when an episode is built).
     # A container (a tray) may hold objects put in it.
@@ -425,7 +500,11 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
 
 def load_scene(path: str | Path, display: str | None = None) -> LoadedScene:
     path = Path(path)
-    doc = load(path, display=display)
+    doc = load(path, display=display, max_items={
+        ("objects",): (MAX_OBJECTS, f"a scene holds at most {MAX_OBJECTS} objects"),
+        ("humans",): (MAX_HUMANS, f"a scene holds at most {MAX_HUMANS} people"),
+        ("obstacles",): (MAX_OBSTACLES, f"a scene holds at most {MAX_OBSTACLES} obstacles"),
+    })
     if not isinstance(doc.data, dict):
         raise doc.error((), "a scene file must be a mapping with keys such as 'scene' and 'objects'")
     spec = validate(SceneSpec, doc.data, doc)

@@ -15,15 +15,19 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
 
 from ..errors import SourcePos
 
+#: A blackboard key name: letters, digits and ``_``, not starting with a digit. ``/`` is kept for
+#: the loader's scoping of keys inside subtree uses (``pick@1/est``), so a task cannot write one.
+BB_KEY_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*$"
 #: A blackboard reference as written in a task: ``"{grasp}"``.
 BB_REF_PATTERN = r"^\{[A-Za-z_][A-Za-z0-9_]*\}$"
 _BB_REF = re.compile(BB_REF_PATTERN)
 
 
 class Spec(BaseModel):
-    """Every model of the task language: unknown keys are errors, values are immutable."""
+    """Every model of the task language: unknown keys are errors, values are immutable, and every
+    number is finite (NaN and infinity are refused, also when a model is built from Python data)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,16 @@ def _bb_markers(metadata: list, annotation: Any) -> Iterator[BB]:
 WorldM = Annotated[float, Field(ge=-3.0, le=3.0)]
 #: An angle (rad), within one turn either way (a value beyond is almost surely in degrees).
 AngleRad = Annotated[float, Field(ge=-6.2832, le=6.2832)]
+
+#: A coordinate of a scene (m): within 10 m of the world origin (the table, the robot and the
+#: people of a scene are within a few metres of it; a value beyond is almost surely in mm).
+SceneM = Annotated[float, Field(ge=-10.0, le=10.0)]
+#: A colour channel or alpha, 0-1.
+Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+#: A colour (red, green, blue, alpha), each 0-1.
+Rgba = tuple[Unit, Unit, Unit, Unit]
+#: A component of a direction vector (its length does not matter, only that it is not zero).
+DirComponent = Annotated[float, Field(ge=-100.0, le=100.0)]
 
 #: A field holding ``"{key}"`` that the node reads.
 BBRead = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("read")]

@@ -28,7 +28,7 @@ from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, did_you_mea
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
+from .base import BB_KEY_PATTERN, BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
     USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
@@ -37,6 +37,7 @@ from .task import CriterionUse, LibraryHeader, TaskHeader, TaskSpec
 from .validate import diagnostics_from, validate
 
 _KEY = re.compile(BB_REF_PATTERN)
+_KEY_NAME = re.compile(BB_KEY_PATTERN)
 
 
 @dataclass
@@ -165,6 +166,9 @@ class _Parser:
             written = [k for k in self.registry.kinds() if self.registry.get(k).spec.written]
             hint = did_you_mean(kind, written + list(self.lib.subtrees))
             extra = ("; subtrees are used by their name, e.g. 'pick: {object: cup}'" if nt is not None else "")
+            if nt is None and self.registry.broken:
+                extra += ("; installed plugins that failed to load may provide it: "
+                          + "; ".join(d.message for d in self.registry.broken))
             self.add(Diagnostic(kind_pos, format_path(bi), f"unknown node kind '{kind}'{hint}{extra}"
                                 + src.note(bd)))
             return self.broken(src, bd, bi, kind_pos, body)
@@ -573,13 +577,15 @@ def _registry_for(registry: Registry | None) -> Registry:
     return base_registry()
 
 
-def load_task(path: str | Path, registry: Registry | None = None, *, scene: str | Path | None = None) -> TaskSpec:
+def load_task(path: str | Path, registry: Registry | None = None, *, scene: str | Path | None = None,
+              trust_plugins: bool = True) -> TaskSpec:
     """Load and validate a task file. Raises :class:`TaskError` listing every problem found.
 
     ``registry`` defaults to the built-in kinds plus installed entry-point plugins; the task's own
     plugin files are added to a copy of it. ``scene`` is a scene file the task will run on instead
     of its own (``--scene``): the task's object references and success criteria are checked
-    against that scene.
+    against that scene. Without ``trust_plugins`` the task's plugin files are read without running
+    them (:mod:`bt_manip.spec.plugin_ast`): the task is checked, and cannot be built.
     """
     path = Path(path)
     doc = load(path, collect=True)
@@ -598,7 +604,7 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     from ..plugins import load_task_plugins
 
     plugins, perrs = load_task_plugins(registry, list(getattr(header, "plugins", []) or []), path,
-                                       lambda i: doc.pos(("plugins", i)))
+                                       lambda i: doc.pos(("plugins", i)), trust=trust_plugins)
     errors.extend(perrs)
 
     lib = Library(files=[str(path)])
@@ -616,11 +622,19 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     scene_label = getattr(header, "scene", None)
     scene_file = None  # the scene the references are checked against: --scene's, or the task's
     if isinstance(getattr(header, "scene", None), str):
+        from .paths import escape_problem
+
         scene_path = (path.parent / header.scene).resolve()
-        if not scene_path.is_file():
+        escape = escape_problem(scene_path, path, "scene file") if scene_path.exists() else None
+        if scene_path.is_dir():
+            errors.append(doc.error(("scene",), f"scene {header.scene} ({scene_path}) is a directory, not a "
+                                                "scene file").diagnostics[0])
+        elif not scene_path.is_file():
             hint = did_you_mean_file(header.scene, scene_path)
             errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})"
                                                 f"{hint}").diagnostics[0])
+        elif escape:
+            errors.append(doc.error(("scene",), escape).diagnostics[0])
         elif scene_override is None:
             scene_file = scene_path
     if scene_override is not None:
@@ -651,6 +665,13 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     success = data.get("success") if isinstance(data.get("success"), list) else []
     criteria = [p.criterion(c, doc, ("success", i)) for i, c in enumerate(success)]
     initial = dict(getattr(header, "blackboard", {}) or {})
+    for key in list(initial):
+        if not isinstance(key, str) or not _KEY_NAME.match(key):
+            errors.append(Diagnostic(doc.key_pos(("blackboard", key)), format_path(("blackboard", key)),
+                                     f"blackboard key {key!r} is not a key name: letters, digits and _, not "
+                                     "starting with a digit (e.g. 'cup_pose'); '/' is reserved for the keys "
+                                     "of subtree uses"))
+            del initial[key]
     if tree is not None:
         p.add_all(check_blackboard(tree, initial, registry))
     objects = ({o.name for o in scene.spec.objects} if scene is not None
@@ -711,9 +732,9 @@ def scene_diagnostics(tree: NodeSpec | None, criteria, scene, scene_label: str |
     return unique
 
 
-def load_task_library(path: str | Path) -> tuple[Registry, dict[str, dict]]:
+def load_task_library(path: str | Path, *, trust_plugins: bool = True) -> tuple[Registry, dict[str, dict]]:
     """The registry of a task (with its plugins) and its subtrees (:meth:`SubtreeDef.describe`)."""
-    spec = load_task(path)
+    spec = load_task(path, trust_plugins=trust_plugins)
     return spec.registry, dict(spec.subtrees)
 
 

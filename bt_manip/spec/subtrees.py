@@ -280,8 +280,17 @@ def collect_includes(
             names = " -> ".join(str(c) for c in chain + [target])
             errors.append(_err(doc, ipath, f"include cycle: {names}"))
             continue
+        if real.is_dir():
+            errors.append(_err(doc, ipath, f"include {item} ({real}) is a directory, not a file"))
+            continue
         if not real.is_file():
             errors.append(_err(doc, ipath, f"include file not found: {item} (tried {real})"))
+            continue
+        from .paths import escape_problem
+
+        escape = escape_problem(real, file, "include file")
+        if escape:
+            errors.append(_err(doc, ipath, escape))
             continue
         if real in seen:  # included twice through different files: read once
             continue

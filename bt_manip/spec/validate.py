@@ -105,6 +105,8 @@ def describe(err: dict, model_fields: list[str] | None = None, n_values: int | N
         unit, hint = _unit_hint(_field_name(tuple(err["loc"])), got, limit, kind.startswith("less"))
         u = f" {unit}" if unit else ""
         return f"must be {bounds[kind]} {limit}{u} (got {_show(got)}{u}){hint}"
+    if kind == "finite_number":
+        return f"must be a finite number (got {_show(got)})"
     if kind in ("int_type", "int_parsing", "int_from_float"):
         return f"expected an integer (got {_show(got)})"
     if kind in ("float_type", "float_parsing"):
