@@ -99,7 +99,7 @@ BASE = {
 #: (model, field) -> (path to set, values accepted, values refused).
 PROBES = {
     ("ObjectBase", "friction"): (("objects", 0, "friction"), [5.0, [0.1, 5.0]], [5.01, 0.0, [1.2, 0.8]]),
-    ("ObjectBase", "yaw_rad"): (("objects", 0, "yaw_rad"), [[-7.0, 7.0], 1.0], [[1.0, 0.0]]),
+    ("ObjectBase", "yaw_rad"): (("objects", 0, "yaw_rad"), [[-6.2832, 6.2832], 1.0], [[1.0, 0.0], 7.0, [-7.0, 0.0]]),
     ("ObjectBase", "name"): (("objects", 1, "name"), ["box_2"], ["cup", "2box", "a-b"]),
     ("ObjectBase", "region"): (("objects", 1, "region"), [], [{"x_m": [0.4, 0.5], "y_m": [0.2, 0.3]}]),
     ("ObjectBase", "position_m"): (("objects", 1, "position_m"), [[0.5, 0.44]], [[0.5, 0.47], [1.3, 0.0], None]),
@@ -120,9 +120,11 @@ PROBES = {
     ("HandoverPartnerSpec", "pull_direction"): (("handover_partner", "pull_direction"), [[0, 0, 1]], [[0, 0, 0]]),
     ("HandoverPartnerSpec", "rest_position_m"): (("handover_partner", "rest_position_m"), [[0.45, -1.15, 0.625]],
                                                  [[0.45, -1.15, 0.62]]),
-    ("PathStep", "wait_s"): (("humans", 0, "path", 0, "wait_s"), [0.0, [0.0, 0.0]], [-0.1, [-0.1, 1.0], [1.0, 0.5]]),
+    ("PathStep", "wait_s"): (("humans", 0, "path", 0, "wait_s"), [0.0, [0.0, 0.0], 3600.0],
+                             [-0.1, [-0.1, 1.0], [1.0, 0.5], 3600.1]),
     ("PathStep", "hold_s"): (("humans", 0, "path", 0, "hold_s"), [0.0, [0.0, 1.0]], [-0.1, [-0.1, 1.0], [1.0, 0.5]]),
-    ("ObstacleSpec", "size_m"): (("obstacles", 0, "size_m"), [[0.01, 0.01, 0.01]], [[0.1, 0.0, 0.1]]),
+    ("ObstacleSpec", "size_m"): (("obstacles", 0, "size_m"), [[0.01, 0.01, 0.01], [5.0, 0.1, 0.1]],
+                                 [[0.1, 0.0, 0.1], [5.01, 0.1, 0.1]]),
     ("CameraSpec", "far_m"): (("camera", "far_m"), [0.11, 50.0], [0.1, 50.1, 0.4]),
     ("CameraSpec", "vertical_fov_deg"): (("camera", "vertical_fov_deg"), [149.0], [150.0, 5.0]),
     ("CameraSpec", "target_m"): (("camera", "target_m"), [[0.5, 0.0, 0.6]], [[0.95, 0.0, 1.45]]),
@@ -271,11 +273,11 @@ def test_range_errors_point_at_their_field_and_all_are_reported(write_task):
         f"{p}:12:13: objects[1].size_m: every extent must be in (0.005, 0.6] m (got [0.05, 0.05, 0.9])",
         f"{p}:13:14: objects[1].mass_kg: must be in (0.0, 20.0] (got -1.0)",
         f"{p}:14:14: objects[1].yaw_rad: low 1.0 is above high 0.0",
-        f"{p}:17:26: obstacles[0].size_m: every size must be > 0 (got [0.1, 0.0, 0.2])",
+        f"{p}:17:26: obstacles[0].size_m: every size must be in (0, 5] m (got [0.1, 0.0, 0.2])",
         f"{p}:20:19: handover_partner.pull_direction: must not be the zero vector",
         f"{p}:21:17: handover_partner.pull_force_n: low 20.0 is above high 8.0",
-        f"{p}:26:18: humans[0].path[0].wait_s: must be >= 0 (got -1.0)",
-        f"{p}:27:30: humans[0].path[1].hold_s: range [2.0, 1.0] must have 0 <= low <= high",
+        f"{p}:26:18: humans[0].path[0].wait_s: must be in [0, 3600] s (got -1.0)",
+        f"{p}:27:30: humans[0].path[1].hold_s: range [2.0, 1.0] must have 0 <= low <= high <= 3600 s",
     ]
     for e in expected:
         assert any(m.startswith(e) for m in msgs), (e, msgs)

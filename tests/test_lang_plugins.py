@@ -43,6 +43,7 @@ def register(registry):
 
 
 def _task(tmp_path, plugins: str, tree: str = "ping") -> "os.PathLike":
+    (tmp_path / "pyproject.toml").touch()  # tasks/ and plugins/ are one project (bt_manip.spec.paths)
     p = tmp_path / "tasks" / "t.yaml"
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(f"task: t\nplugins: {plugins}\ntree: {tree}\n")
@@ -151,13 +152,29 @@ def test_entry_point_plugin_is_available_to_every_task(tmp_path):
     assert r.returncode == 0, r.stderr
 
 
-def test_broken_entry_point_is_invalid_input(tmp_path):
-    site = _entry_point_site(tmp_path, GOOD.replace('"ping"', '"retry"'), "demo_plugin")
+def test_broken_entry_point_breaks_only_the_tasks_that_use_it(tmp_path):
+    """An installed plugin that fails to load leaves every other command and task working; a task
+    that uses a kind nobody registered is refused, with the broken plugin's error named."""
+    site = _entry_point_site(tmp_path, "raise ImportError('broken on purpose')\n", "demo_plugin")
+    r = _cli_with(site, "skills")
+    assert r.returncode == 0, r.stderr
+    assert "close_gripper" in r.stdout
     (tmp_path / "t.yaml").write_text("task: t\ntree: success\n")
     r = _cli_with(site, "validate", str(tmp_path / "t.yaml"))
+    assert r.returncode == 0, r.stderr
+    (tmp_path / "u.yaml").write_text("task: u\ntree: ping\n")
+    r = _cli_with(site, "validate", str(tmp_path / "u.yaml"))
     assert r.returncode == 2 and "Traceback" not in r.stderr
-    assert ("error: plugins: entry point 'demo = demo_plugin' (group bt_manip.skills, distribution demo-plugin) "
-            f"({site / 'demo_plugin.py'}) register() refused: node kind 'retry' is already registered") in r.stderr
+    assert f"{tmp_path / 'u.yaml'}:2:7: tree.ping: unknown node kind 'ping'" in r.stderr
+    assert ("installed plugins that failed to load may provide it: entry point 'demo = demo_plugin' (group "
+            "bt_manip.skills, distribution demo-plugin) failed to import: ImportError: broken on purpose") in r.stderr
+
+
+def test_entry_point_refused_by_the_registry_is_left_out(tmp_path):
+    site = _entry_point_site(tmp_path, GOOD.replace('"ping"', '"retry"'), "demo_plugin")
+    (tmp_path / "t.yaml").write_text("task: t\ntree: {retry: {attempts: 2, child: success}}\n")
+    r = _cli_with(site, "validate", str(tmp_path / "t.yaml"))
+    assert r.returncode == 0, r.stderr  # the built-in retry, untouched
 
 
 # -- the shipped example: plugins/wipe.py ----------------------------------------------------------
@@ -253,6 +270,7 @@ def test_a_plugin_criterion_that_raises_is_judged_failed_and_the_report_kept(tmp
         def register(registry):
             registry.register_criterion("never", NeverSpec, never)
         ''', "crit.py")
+    (tmp_path / "pyproject.toml").touch()  # tasks/ and plugins/ are one project
     p = tmp_path / "tasks" / "t.yaml"
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(f"task: t\nscene: {SIM}/table_cup.yaml\nplugins: [../plugins/crit.py]\ntree: success\n"

@@ -135,6 +135,7 @@ def test_nested_subtrees_and_parameters_passed_through(tmp_path):
 
 
 def test_include_relative_to_the_including_file(tmp_path):
+    write(tmp_path, "pyproject.toml", "")  # tasks/ and lib/ are one project (bt_manip.spec.paths)
     write(tmp_path, "lib/a.yaml", "include: [more/b.yaml]\n" + textwrap.dedent(STORE))
     write(tmp_path, "lib/more/b.yaml", """\
         subtrees:

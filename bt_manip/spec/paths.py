@@ -7,6 +7,8 @@ plugin, import) any file on the disk:
 * the task's project: the nearest directory above the file that holds ``pyproject.toml`` or
   ``.git`` (the task file's own directory when there is none);
 * the project of the current directory (found the same way), where the command is run;
+* bt_manip's own project (found the same way from the package): its stock scenes (``sim/``), its
+  subtree library (``tasks/lib``) and its example plugins;
 * every directory listed in the environment variable :data:`ALLOW_ENV` (separated by ``:``), and
   every ``--allow-path DIR`` given to ``bt validate`` / ``bt schema``;
 * for URDF files only: pybullet_data, where the stock models live.
@@ -47,7 +49,7 @@ def allow(dirs: Iterable[str | Path]) -> None:
 
 def allowed_roots(file: Path) -> list[Path]:
     """The trees the paths written in ``file`` may point into."""
-    roots = [project_root(file.parent), project_root(Path.cwd())]
+    roots = [project_root(file.parent), project_root(Path.cwd()), project_root(Path(__file__).parent.parent)]
     roots += [Path(d).resolve() for d in os.environ.get(ALLOW_ENV, "").split(os.pathsep) if d]
     roots += _extra
     out: list[Path] = []
