@@ -27,13 +27,19 @@ from typing import Any
 
 import yaml
 from yaml.constructor import SafeConstructor
+from yaml.events import (AliasEvent, CollectionEndEvent, CollectionStartEvent, MappingStartEvent,
+                         ScalarEvent, SequenceStartEvent)
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from .errors import Diagnostic, SourcePos, TaskError, format_path
 
 #: Upper bound on the number of nodes built from one file, aliases expanded. A task tree of a few
 #: hundred nodes is far below it; a "billion laughs" document is far above.
-MAX_NODES = 50_000
+MAX_NODES = 20_000
+#: Upper bound on the YAML events (keys, values, list and mapping starts) read before anything is
+#: built: a file with more is refused after reading only that many, so the work done on any file
+#: is bounded by this count, not by its size.
+MAX_EVENTS = 2 * MAX_NODES
 #: Largest task, library or scene file read (bytes). The largest shipped file is under 5 kB; a
 #: file of a megabyte holds thousands of nodes, beyond any hand-written task.
 MAX_FILE_BYTES = 1_000_000
@@ -181,6 +187,84 @@ def _compose(text: str) -> list:
     return list(yaml.compose_all(text, Loader=yaml.SafeLoader))
 
 
+def _prescan(text: str, file: str, max_items: dict[Path_, tuple[int, str]]) -> None:
+    """Count the YAML events of ``text`` and the items of the top-level lists in ``max_items``,
+    stopping (with a :class:`TaskError` at the event's position) at the first limit passed. A
+    syntax error is left for the full parse to report."""
+    depth = 0
+    events = 0
+    expect_key = True  # at depth 1 (the top mapping): the next event is a key
+    key = None
+    limited = None  # (limit, message, count) of the top-level list being read
+    try:
+        for ev in yaml.parse(text, Loader=_FAST_LOADER):
+            if not isinstance(ev, (ScalarEvent, AliasEvent, CollectionStartEvent, CollectionEndEvent)):
+                continue
+            events += 1
+            if events > MAX_EVENTS:
+                raise TaskError.at(_pos(file, ev), "", f"the document holds more than {MAX_NODES} values; task, "
+                                   f"library and scene files are limited to {MAX_NODES}: refused")
+            if isinstance(ev, CollectionEndEvent):
+                depth -= 1
+                if depth == 1:
+                    expect_key, limited = True, None
+                continue
+            if depth == 2 and limited is not None:  # one item of a limited top-level list
+                limited[2] += 1
+                if limited[2] > limited[0]:
+                    raise TaskError.at(_pos(file, ev), format_path((key, limited[2] - 1)),
+                                       f"more than {limited[0]} items; {limited[1]}: refused")
+            if depth == 1:
+                if expect_key:
+                    key, expect_key = (ev.value if isinstance(ev, ScalarEvent) else None), False
+                    if isinstance(ev, CollectionStartEvent):
+                        depth += 1
+                    continue
+                if isinstance(ev, SequenceStartEvent) and (key,) in max_items:
+                    limit, message = max_items[(key,)]
+                    limited = [limit, message, 0]
+                if not isinstance(ev, CollectionStartEvent):
+                    expect_key = True
+            if isinstance(ev, (SequenceStartEvent, MappingStartEvent)):
+                depth += 1
+    except yaml.YAMLError:
+        return
+
+
+def top_keys(path: str | Path) -> set[str]:
+    """The top-level keys of a YAML file, read from its first :data:`MAX_EVENTS` events without
+    building anything; empty when the file cannot be read or does not start as a mapping."""
+    path = Path(path)
+    out: set[str] = set()
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            return out
+        text = path.read_text(encoding="utf-8")
+        depth = 0
+        expect_key = True
+        for n, ev in enumerate(yaml.parse(text, Loader=_FAST_LOADER)):
+            if n > MAX_EVENTS:
+                break
+            if isinstance(ev, CollectionEndEvent):
+                depth -= 1
+                if depth == 1:
+                    expect_key = True
+                continue
+            if not isinstance(ev, (ScalarEvent, AliasEvent, CollectionStartEvent)):
+                continue
+            if depth == 0 and not isinstance(ev, MappingStartEvent):
+                return out
+            if depth == 1:
+                if expect_key and isinstance(ev, ScalarEvent):
+                    out.add(ev.value)
+                expect_key = not expect_key if not isinstance(ev, CollectionStartEvent) else False
+            if isinstance(ev, CollectionStartEvent):
+                depth += 1
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        pass
+    return out
+
+
 def loads(text: str, file: str = "<string>", *, collect: bool = False,
           max_items: dict[Path_, tuple[int, str]] | None = None) -> Doc:
     """Parse one YAML document from ``text``; raise :class:`TaskError` on any problem.
@@ -193,6 +277,7 @@ def loads(text: str, file: str = "<string>", *, collect: bool = False,
     if len(text) > MAX_FILE_BYTES:
         raise TaskError.at(SourcePos(file, 1, 1), "", f"file is {len(text)} characters long; task, library "
                                                       f"and scene files are limited to {MAX_FILE_BYTES}: refused")
+    _prescan(text, file, max_items or {})
     try:
         nodes = _compose(text)
     except RecursionError:

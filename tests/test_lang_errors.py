@@ -321,7 +321,9 @@ def test_alias_bomb_refused_by_validate(tmp_path, capsys):
     code = main(["validate", str(p)])
     err = capsys.readouterr().err
     assert code == 2
-    assert f"error: {p}:" in err and "aliases expand to more than 50000 nodes" in err and "alias bomb?" in err
+    from bt_manip.yamlpos import MAX_NODES
+
+    assert f"error: {p}:" in err and f"aliases expand to more than {MAX_NODES} nodes" in err and "alias bomb?" in err
 
 
 def test_cli_subprocess_exit_2_for_every_file_given(tmp_path):

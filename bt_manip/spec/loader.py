@@ -667,7 +667,7 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     initial = dict(getattr(header, "blackboard", {}) or {})
     for key in list(initial):
         if not isinstance(key, str) or not _KEY_NAME.match(key):
-            errors.append(Diagnostic(doc.key_pos(("blackboard", key)), format_path(("blackboard", key)),
+            errors.append(Diagnostic(doc.key_pos(("blackboard", key)), f"blackboard[{key!r}]",
                                      f"blackboard key {key!r} is not a key name: letters, digits and _, not "
                                      "starting with a digit (e.g. 'cup_pose'); '/' is reserved for the keys "
                                      "of subtree uses"))
@@ -682,7 +682,7 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
         p.add(Diagnostic(doc.key_pos(("success",)), "success",
                          "success criteria are judged on the plant: the task needs a 'scene'"))
     if errors:
-        raise TaskError(sort_diagnostics(errors, lib.files))
+        raise TaskError(sort_diagnostics(_one_per_number(errors), lib.files))
     spec = TaskSpec(
         task=header.task, description=header.description, file=str(path),
         scene=str(scene_path) if scene_path else None, safety=safety, tick_hz=header.tick_hz,
@@ -692,6 +692,13 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     )
     spec._registry = registry
     return spec
+
+
+def _one_per_number(errors: list[Diagnostic]) -> list[Diagnostic]:
+    """The errors without a model's 'must be a finite number' where the YAML reader has reported the
+    same value as not finite."""
+    reported = {str(d.pos) for d in errors if "is not a finite number" in d.message}
+    return [d for d in errors if not (d.message.startswith("must be a finite number") and str(d.pos) in reported)]
 
 
 def scene_diagnostics(tree: NodeSpec | None, criteria, scene, scene_label: str | None, doc: Doc, *,
@@ -815,11 +822,9 @@ def load_library(path: str | Path, registry: Registry | None = None) -> LibraryS
 def top_level_keys(path: str | Path) -> set[str]:
     """The top-level keys of a YAML file; empty when it cannot be read or is not a mapping (the
     loaders report why)."""
-    try:
-        data = load(Path(path), collect=True).data  # a duplicate key does not hide what the file is
-    except TaskError:
-        return set()
-    return set(map(str, data)) if isinstance(data, dict) else set()
+    from ..yamlpos import top_keys
+
+    return top_keys(path)  # from the YAML events: nothing is built, a huge file is not read twice
 
 
 def is_library(path: str | Path) -> bool:
