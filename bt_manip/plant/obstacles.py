@@ -28,7 +28,7 @@ class ObstacleSpec(Spec):
 
     name: str = Field(..., pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="Name, for events and logs.")
     center_m: Vec3 = Field(..., description="Centre of the box (world, m).")
-    size_m: Vec3 = Field(..., description="Full extents (x, y, z) in metres.")
+    size_m: tuple[float, float, float] = Field(..., description="Full extents (x, y, z) in metres.")
     color_rgba: Rgba = Field((0.45, 0.45, 0.45, 1.0), description="Colour "
                                                           "(red, green, blue, alpha), each 0-1.")
 

@@ -323,14 +323,16 @@ class SceneSpec(Spec):
                                                 "no object, no camera label (see bt_manip.plant.obstacles; "
                                                 f"at most {MAX_OBSTACLES}).")
 
-    @model_validator(mode="after")
-    def _unique_names(self) -> "SceneSpec":
-        seen = set()
-        for o in self.objects:
+    @field_validator("objects")
+    @classmethod
+    def _unique_names(cls, objects):
+        # A field validator: the error is at the objects list, not at the top of the file.
+        seen: dict[str, int] = {}
+        for i, o in enumerate(objects):
             if o.name in seen:
-                raise ValueError(f"two objects are named '{o.name}'")
-            seen.add(o.name)
-        return self
+                raise ValueError(f"two objects are named '{o.name}' (objects[{seen[o.name]}] and objects[{i}])")
+            seen[o.name] = i
+        return objects
 
     def object(self, name: str):
         for o in self.objects:
