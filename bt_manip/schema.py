@@ -3,7 +3,11 @@
 Task files point at it with a first line ``# yaml-language-server: $schema=../task.schema.json``.
 The same schema accepts library files (``include:`` targets: ``subtrees`` without ``task``/``tree``).
 Inside a subtree's ``tree``, every field may also be a parameter reference (``$force_n``).
-Generated with the task's plugins and subtrees when a task is given (``bt schema --task T``).
+Generated with the plugins and subtrees of the task and library files given (``bt schema --task
+T``; a directory gives every file under it): only those subtree names and the registry's kinds are
+accepted as node kinds, so an editor flags a misspelt kind. ``task.schema.json`` is made with
+``bt schema --task tasks -o task.schema.json``. :func:`scene_schema` is the schema of scene files
+(``scene.schema.json``, ``bt schema --scene``).
 """
 
 from __future__ import annotations
@@ -67,47 +71,49 @@ def node_body_schema(nt: NodeType, defs: dict, in_body: bool = False) -> dict:
     return schema
 
 
-def _node_variants(registry: Registry, defs: dict, in_body: bool, subtrees: dict | None) -> list[dict]:
-    variants = []
-    leaves = []
+def _kind_description(nt: NodeType) -> str:
+    return _first_paragraph(nt.doc) + (" [motion: runs under a Safety decorator]" if nt.motion else "")
+
+
+def _node_schema(registry: Registry, defs: dict, in_body: bool, subtrees: dict | None) -> dict:
+    """A node: a leaf kind alone (``- open_gripper``), or a mapping with exactly one key, a node
+    kind or the name of a known subtree. Any other key is an error (``propertyNames`` lists the
+    names, so editors complete them and flag a misspelt one)."""
     written = [nt for nt in registry.nodes() if nt.spec.written]
+    props: dict[str, Any] = {}
     for nt in written:
-        variants.append({
-            "type": "object",
-            "properties": {nt.kind: node_body_schema(nt, defs, in_body)},
-            "required": [nt.kind],
-            "additionalProperties": False,
-            "description": _first_paragraph(nt.doc) + (" [motion: runs under a Safety decorator]" if nt.motion else ""),
-        })
-        if nt.category == "leaf":
-            leaves.append(nt.kind)
-    variants.append({"type": "string", "enum": leaves, "description": "A leaf with default fields."})
-    if subtrees:
-        for name, info in subtrees.items():
-            params = info["params"]
-            props = {"name": {"type": "string", "description": "Display name of this use."}}
-            required = []
-            for pname, p in params.items():
-                props[pname] = {"description": f"{p['type']}" + (f": {p['description']}" if p["description"] else "")}
-                if not p["has_default"]:
-                    required.append(pname)
-            body = {"type": "object", "properties": props, "additionalProperties": False}
-            if required:
-                body["required"] = required
-            variants.append({"type": "object", "properties": {name: body if required else
-                                                                {"anyOf": [body, {"type": "null"}]}},
-                             "required": [name], "additionalProperties": False,
-                             "description": f"Subtree {info['signature']}: {info['description']}".rstrip(": ")})
-    else:
-        kinds = [nt.kind for nt in registry.nodes()]
-        variants.append({
-            "type": "object", "minProperties": 1, "maxProperties": 1,
-            "propertyNames": {"pattern": _IDENT, "not": {"enum": kinds}},
-            "additionalProperties": {"anyOf": [{"type": "object"}, {"type": "null"}]},
-            "description": "A use of a subtree defined under 'subtrees:' (here or in an included file): "
-                           "{name: {param: value, ...}}.",
-        })
-    return variants
+        body = node_body_schema(nt, defs, in_body)
+        desc = _kind_description(nt)
+        props[nt.kind] = dict(body, description=desc, markdownDescription=f"**{nt.kind}** ({nt.category}): "
+                              + _first_paragraph(nt.doc) + (" *Motion: runs under a Safety decorator.*"
+                                                            if nt.motion else ""))
+    for name, info in (subtrees or {}).items():
+        if name in props:
+            continue
+        params = info["params"]
+        body_props = {"name": {"type": "string", "description": "Display name of this use."}}
+        required = []
+        for pname, prm in params.items():
+            body_props[pname] = {"description": f"{prm['type']}" + (f": {prm['description']}" if prm["description"] else "")}
+            if not prm["has_default"]:
+                required.append(pname)
+        body: dict[str, Any] = {"type": "object", "properties": body_props, "additionalProperties": False}
+        if required:
+            body["required"] = required
+        desc = f"Subtree {info['signature']}: {info['description']}".rstrip(": ")
+        props[name] = dict(body if required else {"anyOf": [body, {"type": "null"}]}, description=desc,
+                           markdownDescription=f"**{name}** (subtree): `{info['signature']}`"
+                           + (f" - {info['description']}" if info["description"] else ""))
+    leaves = [nt.kind for nt in written if nt.category == "leaf"]
+    names = list(props)
+    return {"anyOf": [
+        {"type": "string", "enum": leaves, "description": "A leaf node with default fields."},
+        {"type": "object", "minProperties": 1, "maxProperties": 1,
+         "propertyNames": {"enum": names, "description": "A node kind or a subtree name."},
+         "properties": props, "additionalProperties": False,
+         "description": "A node: {kind: fields}. Kinds: see bt skills; subtree uses: the subtrees the schema "
+                        "was made with (bt schema --task DIR)."},
+    ], "description": "A node of the tree: a node kind, or a use of a subtree."}
 
 
 def _safety_schema(defs: dict) -> dict:
@@ -119,15 +125,34 @@ def _safety_schema(defs: dict) -> dict:
     return safety
 
 
+def scene_schema() -> dict[str, Any]:
+    """The JSON schema (draft 2020-12) of scene files (``sim/*.yaml``), from the scene models."""
+    from .plant.scene import SceneSpec
+
+    defs: dict[str, Any] = {}
+    schema = _model_schema(SceneSpec, defs)
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://bt-manip.invalid/scene.schema.json",
+        "title": "bt_manip scene",
+        "description": "A bt_manip scene file: the robot, the table, the objects, the camera, people and "
+                       "obstacles (docs/scenes.md).",
+        **{k: v for k, v in schema.items() if k not in ("title", "description")},
+        "$defs": defs,
+    }
+
+
 def task_schema(registry: Registry, subtrees: dict[str, dict] | None = None) -> dict[str, Any]:
     """The JSON schema (draft 2020-12) of task and library files for this registry.
 
-    ``subtrees``: name -> :meth:`~bt_manip.spec.subtrees.SubtreeDef.describe` of one task, to list its
-    subtrees as node kinds (otherwise any other one-key mapping is accepted as a subtree use).
+    ``subtrees``: name -> :meth:`~bt_manip.spec.subtrees.SubtreeDef.describe` of the subtrees that
+    may be used as node kinds. Every other key of a node is refused: a misspelt kind is an error in
+    the editor, and a subtree use is valid only if the schema was made with its definition
+    (``bt schema --task DIR`` reads every task and library file under DIR).
     """
     defs: dict[str, Any] = {"param_ref": PARAM_REF}
-    defs["node"] = {"anyOf": _node_variants(registry, defs, False, subtrees)}
-    defs["body_node"] = {"anyOf": _node_variants(registry, defs, True, subtrees)}
+    defs["node"] = _node_schema(registry, defs, False, subtrees)
+    defs["body_node"] = _node_schema(registry, defs, True, subtrees)
     crit_variants = []
     for ct in registry.criteria():
         s = _model_schema(ct.spec, defs)

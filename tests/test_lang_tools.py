@@ -22,7 +22,8 @@ SCHEMA_LINE = "# yaml-language-server: $schema="
 
 def test_committed_schema_is_the_generated_one():
     committed = (ROOT / "task.schema.json").read_text()
-    assert committed == schema_text(), "task.schema.json is stale: run 'bt schema -o task.schema.json'"
+    assert committed == schema_text([str(TASKS)]), \
+        "task.schema.json is stale: run 'bt schema --task tasks -o task.schema.json'"
 
 
 def test_every_task_file_points_at_the_schema():
@@ -55,11 +56,22 @@ def test_schema_catches_what_editors_should_flag():
     assert v.is_valid({"task": "t", "subtrees": {"up": {"params": {"h": "float"}, "tree": body}}, "tree": "success"})
     assert not v.is_valid({"task": "t", "tree": body})
     assert v.is_valid({"subtrees": {"up": {"tree": "success"}}})  # a library file
+    # a misspelt kind is refused (as a leaf string, a node key, and inside a subtree body); a
+    # subtree use is valid only in a schema made with its definition
+    assert not v.is_valid({"task": "t", "tree": "sucess"})
+    assert not v.is_valid({"task": "t", "tree": {"sequence": [{"lfit": {"height_m": 0.1}}]}})
+    assert not v.is_valid({"subtrees": {"up": {"tree": {"lfit": None}}}})
+    assert not v.is_valid({"task": "t", "tree": {"pick": {"object": "cup"}}})
+    committed = jsonschema.Draft202012Validator(json.loads((ROOT / "task.schema.json").read_text()))
+    assert committed.is_valid({"task": "t", "tree": {"pick": {"object": "cup"}}})
+    assert not committed.is_valid({"task": "t", "tree": {"pik": {"object": "cup"}}})
+    err = jsonschema.exceptions.best_match(committed.iter_errors({"task": "t", "tree": {"sequence": [{"lfit": {}}]}}))
+    assert "'lfit' was unexpected" in err.message and list(err.absolute_path) == ["tree", "sequence", 0]
 
 
 def test_schema_with_task_lists_its_plugins_and_subtrees():
     schema = json.loads(schema_text(str(TASKS / "lift_cups_and_wipe.yaml")))
-    names = [next(iter(v["properties"])) for v in schema["$defs"]["node"]["anyOf"] if v.get("properties")]
+    names = list(schema["$defs"]["node"]["anyOf"][1]["properties"])
     assert "wipe" in names and "pick" in names and "put_back" in names
     v = jsonschema.Draft202012Validator(schema)
     assert v.is_valid({"task": "t", "tree": {"pick": {"object": "cup_a"}}})

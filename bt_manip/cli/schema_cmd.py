@@ -1,4 +1,5 @@
-"""``bt schema [-o FILE] [--task T]``: the JSON schema of task files, generated from the registry."""
+"""``bt schema [-o FILE] [--task T ...] [--scene]``: the JSON schema of task files (generated from the
+registry and the subtrees of the files given) or of scene files."""
 
 from __future__ import annotations
 
@@ -13,26 +14,62 @@ from .common import check_output
 def add_parser(sub, name):
     p = sub.add_parser(name, help="write the JSON schema of task files (for editors)")
     p.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of stdout")
-    p.add_argument("--task", metavar="TASK", help="include the plugins and subtrees of this task (its plugins "
-                                                  "are read without running them unless --trust-plugins)")
+    p.add_argument("--task", metavar="TASK", action="append",
+                   help="include the plugins and subtrees of this task or library file, or of every one under "
+                        "this directory; repeatable (plugins are read without running them unless "
+                        "--trust-plugins). task.schema.json is made with --task tasks")
+    p.add_argument("--scene", action="store_true", help="the schema of scene files instead (scene.schema.json)")
     from .validate_cmd import add_trust_flags
 
     add_trust_flags(p)
     return p
 
 
-def registry_and_subtrees(task: str | None, *, trust_plugins: bool = True):
-    """The registry (with the task's plugins) and the task's subtree parameters, by name."""
+def _files(task: str) -> list[Path]:
+    """``task`` itself, or the task and library files under a directory (scene files left out)."""
+    from .validate_cmd import is_scene
+
+    p = Path(task)
+    if not p.is_dir():
+        return [p]
+    return [f for f in sorted(p.rglob("*.yaml")) if not is_scene(f)]
+
+
+def registry_and_subtrees(task: str | list[str] | None, *, trust_plugins: bool = True):
+    """The registry (with the plugins of the tasks) and the subtree parameters, by name, of the task
+    and library files given (a directory: every one under it)."""
     if task is None:
         return base_registry(), None
-    from ..spec.loader import load_task_library
+    from ..spec.loader import is_library, load_library, load_task_library
 
-    return load_task_library(task, trust_plugins=trust_plugins)
+    tasks = [task] if isinstance(task, str) else list(task)
+    registry, subtrees = None, {}
+    for t in tasks:
+        for f in _files(t):
+            if is_library(f):
+                reg, subs = base_registry(), load_library(f).described
+            else:
+                reg, subs = load_task_library(f, trust_plugins=trust_plugins)
+            if registry is None:
+                registry = reg
+            else:
+                for nt in reg.nodes():
+                    if nt.kind not in registry:
+                        registry._nodes[nt.kind] = nt
+            for name, info in subs.items():
+                subtrees.setdefault(name, info)
+    return registry or base_registry(), subtrees
 
 
-def schema_text(task: str | None = None, *, trust_plugins: bool = False) -> str:
+def schema_text(task: str | list[str] | None = None, *, trust_plugins: bool = False) -> str:
     registry, subtrees = registry_and_subtrees(task, trust_plugins=trust_plugins)
     return json.dumps(task_schema(registry, subtrees), indent=2, default=str) + "\n"
+
+
+def scene_schema_text() -> str:
+    from ..schema import scene_schema
+
+    return json.dumps(scene_schema(), indent=2, default=str) + "\n"
 
 
 def main(args) -> int:
@@ -41,7 +78,7 @@ def main(args) -> int:
     apply_trust_flags(args)
     if args.output:
         check_output("-o", args.output)
-    text = schema_text(args.task, trust_plugins=args.trust_plugins)
+    text = scene_schema_text() if args.scene else schema_text(args.task, trust_plugins=args.trust_plugins)
     if args.output:
         Path(args.output).write_text(text, encoding="utf-8")
         print(f"wrote {args.output}")

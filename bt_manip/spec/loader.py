@@ -791,6 +791,8 @@ class LibrarySpec:
     description: str
     subtrees: dict[str, str]  # name -> signature
     files: tuple[str, ...]
+    #: name -> :meth:`SubtreeDef.describe` (what ``bt schema`` lists)
+    described: dict[str, dict] = field(default_factory=dict)
 
 
 def load_library(path: str | Path, registry: Registry | None = None) -> LibrarySpec:
@@ -816,7 +818,8 @@ def load_library(path: str | Path, registry: Registry | None = None) -> LibraryS
     if errors:
         raise TaskError(errors)
     return LibrarySpec(str(path), header.description if header else "",
-                       {n: d.signature() for n, d in lib.subtrees.items()}, tuple(lib.files))
+                       {n: d.signature() for n, d in lib.subtrees.items()}, tuple(lib.files),
+                       {n: d.describe() for n, d in lib.subtrees.items()})
 
 
 def top_level_keys(path: str | Path) -> set[str]:
