@@ -35,7 +35,7 @@ from .errors import Diagnostic, SourcePos, TaskError, format_path
 
 #: Upper bound on the number of nodes built from one file, aliases expanded. A task tree of a few
 #: hundred nodes is far below it; a "billion laughs" document is far above.
-MAX_NODES = 20_000
+MAX_NODES = 10_000
 #: Upper bound on the YAML events (keys, values, list and mapping starts) read before anything is
 #: built: a file with more is refused after reading only that many, so the work done on any file
 #: is bounded by this count, not by its size.

@@ -138,6 +138,22 @@ def bb_ref_hint(value: Any) -> str | None:
     return None
 
 
+#: Blackboard markers of each node class, by field (a class's fields do not change once it is made;
+#: the loader asks for them several times per node).
+_BB_CACHE: dict[type, dict[str, BB]] = {}
+
+
+def _bb_of(cls: type) -> dict[str, BB]:
+    got = _BB_CACHE.get(cls)
+    if got is None:
+        got = {}
+        for fname, info in cls.model_fields.items():
+            for meta in _bb_markers(info.metadata, info.annotation):
+                got[fname] = meta
+        _BB_CACHE[cls] = got
+    return got
+
+
 class NodeSpec(Spec):
     """Base of every tree node. ``name`` is shown in tree views and logs."""
 
@@ -179,20 +195,12 @@ class NodeSpec(Spec):
     @classmethod
     def bb_fields(cls) -> dict[str, str]:
         """Field name -> 'read' | 'write' for the blackboard fields of this node kind."""
-        out = {}
-        for fname, info in cls.model_fields.items():
-            for meta in _bb_markers(info.metadata, info.annotation):
-                out[fname] = meta.access
-        return out
+        return {f: m.access for f, m in _bb_of(cls).items()}
 
     @classmethod
     def bb_types(cls) -> dict[str, tuple[str, ...]]:
         """Field name -> value types: accepted (a read field) or produced (a write field, one)."""
-        out = {}
-        for fname, info in cls.model_fields.items():
-            for meta in _bb_markers(info.metadata, info.annotation):
-                out[fname] = meta.types
-        return out
+        return {f: m.types for f, m in _bb_of(cls).items()}
 
     def bb_reads(self) -> dict[str, str]:
         """Field name -> blackboard key read by this node (unset optional fields skipped).
