@@ -152,6 +152,7 @@ def load_task_plugins(
             if trust:
                 load_plugin_file(registry, path, item)
             else:
+                registry.unrun = registry.unrun + (item,)
                 register_static(registry, real, item)
         except (PluginProblem, StaticProblem) as exc:
             errors.append(Diagnostic(pos_of(i), where, f"plugin {item} ({real}) {exc}"))

@@ -66,6 +66,8 @@ class Registry:
         #: Installed entry-point plugins that failed to load (diagnostics); tasks that use a kind
         #: nobody registered name them.
         self.broken: tuple = ()
+        #: Plugin files read without running them (``bt validate``), for the unknown-kind message.
+        self.unrun: tuple[str, ...] = ()
 
     def copy(self) -> "Registry":
         """A new registry with the same entries (plugins of one task do not leak into another)."""
@@ -73,7 +75,15 @@ class Registry:
         out._nodes = dict(self._nodes)
         out._criteria = dict(self._criteria)
         out.broken = self.broken
+        out.unrun = self.unrun
         return out
+
+    def add_missing(self, other: "Registry") -> None:
+        """Take the entries of ``other`` whose names this registry does not have."""
+        for kind, nt in other._nodes.items():
+            self._nodes.setdefault(kind, nt)
+        for kind, ct in other._criteria.items():
+            self._criteria.setdefault(kind, ct)
 
     def adopt(self, other: "Registry") -> None:
         """Take every entry of ``other`` (a copy of this registry that a plugin registered into)."""

@@ -206,3 +206,26 @@ def test_task_schema_from_a_directory_knows_its_subtrees_and_plugins(tmp_path):
     assert not (tmp_path / "plugins" / "IMPORTED").exists()
     assert bt_manip.load_task(task).task == "t"  # bt run's loading imports it
     assert (tmp_path / "plugins" / "IMPORTED").exists()
+
+
+def test_a_kind_registered_in_a_loop_needs_trust_and_says_so(tmp_path):
+    (tmp_path / "pyproject.toml").touch()
+    (tmp_path / "p.py").write_text(textwrap.dedent('''\
+        from py_trees.behaviours import Success
+        from bt_manip import NodeSpec
+
+        class S(NodeSpec):
+            """Nothing."""
+
+        def register(registry):
+            for kind in ["dyn_a"]:
+                registry.register(kind, S, lambda spec, ctx: Success(name=kind))
+        '''))
+    task = tmp_path / "t.yaml"
+    task.write_text("task: t\nplugins: [p.py]\ntree: dyn_a\n")
+    r = _cli("validate", str(task))
+    assert r.returncode == 2
+    assert ("unknown node kind 'dyn_a'; the plugins p.py were read without running them and register no such "
+            "kind in a form that can be read from their source: --trust-plugins imports them") in r.stderr
+    r = _cli("validate", "--trust-plugins", str(task))
+    assert r.returncode == 0, r.stderr

@@ -53,9 +53,7 @@ def registry_and_subtrees(task: str | list[str] | None, *, trust_plugins: bool =
             if registry is None:
                 registry = reg
             else:
-                for nt in reg.nodes():
-                    if nt.kind not in registry:
-                        registry._nodes[nt.kind] = nt
+                registry.add_missing(reg)
             for name, info in subs.items():
                 subtrees.setdefault(name, info)
     return registry or base_registry(), subtrees

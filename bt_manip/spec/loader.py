@@ -166,6 +166,10 @@ class _Parser:
             written = [k for k in self.registry.kinds() if self.registry.get(k).spec.written]
             hint = did_you_mean(kind, written + list(self.lib.subtrees))
             extra = ("; subtrees are used by their name, e.g. 'pick: {object: cup}'" if nt is not None else "")
+            if nt is None and self.registry.unrun:
+                extra += (f"; the plugins {', '.join(self.registry.unrun)} were read without running them and "
+                          "register no such kind in a form that can be read from their source: "
+                          "--trust-plugins imports them")
             if nt is None and self.registry.broken:
                 extra += ("; installed plugins that failed to load may provide it: "
                           + "; ".join(d.message for d in self.registry.broken))
