@@ -153,12 +153,15 @@ def task_schema(registry: Registry, subtrees: dict[str, dict] | None = None) -> 
     defs: dict[str, Any] = {"param_ref": PARAM_REF}
     defs["node"] = _node_schema(registry, defs, False, subtrees)
     defs["body_node"] = _node_schema(registry, defs, True, subtrees)
-    crit_variants = []
+    crit_props = {}
     for ct in registry.criteria():
-        s = _model_schema(ct.spec, defs)
-        crit_variants.append({"type": "object", "properties": {ct.kind: s}, "required": [ct.kind],
-                              "additionalProperties": False, "description": ct.doc})
-    defs["criterion"] = {"anyOf": crit_variants}
+        cs = _model_schema(ct.spec, defs)
+        crit_props[ct.kind] = dict(cs, description=ct.doc,
+                                   markdownDescription=f"**{ct.kind}** (success criterion): {_first_paragraph(ct.doc)}")
+    defs["criterion"] = {"type": "object", "minProperties": 1, "maxProperties": 1,
+                         "propertyNames": {"enum": list(crit_props), "description": "A success criterion kind."},
+                         "properties": crit_props, "additionalProperties": False,
+                         "description": "A success criterion, judged on the plant's ground truth: {kind: fields}."}
     defs["param"] = {
         "anyOf": [
             {"type": "string", "enum": _PARAM_TYPES, "description": "A required parameter of this type."},

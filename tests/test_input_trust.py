@@ -229,3 +229,13 @@ def test_a_kind_registered_in_a_loop_needs_trust_and_says_so(tmp_path):
             "kind in a form that can be read from their source: --trust-plugins imports them") in r.stderr
     r = _cli("validate", "--trust-plugins", str(task))
     assert r.returncode == 0, r.stderr
+
+
+def test_task_schema_names_the_kinds_a_misspelt_criterion_could_be():
+    v = jsonschema.Draft202012Validator(json.loads((ROOT / "task.schema.json").read_text()))
+    err = jsonschema.exceptions.best_match(v.iter_errors(
+        {"task": "t", "tree": "success", "success": [{"object_lifed": {"object": "cup"}}]}))
+    assert err.message.startswith("'object_lifed' is not one of [") and "'object_lifted'" in err.message
+    node = json.loads((ROOT / "task.schema.json").read_text())["$defs"]["node"]["anyOf"][1]
+    assert "lift" in node["propertyNames"]["enum"] and "pick" in node["propertyNames"]["enum"]
+    assert node["properties"]["lift"]["markdownDescription"].startswith("**lift** (leaf): ")
