@@ -347,3 +347,20 @@ def test_bt_validate_exits_2_with_the_message(tmp_path, which, path, value, word
     assert r.returncode == 2, r.stdout + r.stderr
     assert words in r.stderr and "internal error" not in r.stderr and "Traceback" not in r.stderr
     assert f"{tmp_path / (which + '.yaml')}:" in r.stderr
+
+
+@pytest.mark.parametrize("value", [NAN, INF, -INF])
+def test_models_refuse_non_finite_numbers_from_python_too(value):
+    """Built from Python data (no YAML reader in between), every model still refuses NaN and inf."""
+    import pydantic
+
+    from bt_manip.plant.human import HumanSpec
+    from bt_manip.plant.scene import SceneSpec
+    from bt_manip.spec.task import TaskHeader
+
+    with pytest.raises(pydantic.ValidationError, match="finite number"):
+        SceneSpec.model_validate(_set(SCENE, ("robot", "base_yaw_rad"), value))
+    with pytest.raises(pydantic.ValidationError, match="finite number"):
+        HumanSpec.model_validate({"name": "a", "start_m": [value, 0.0]})
+    with pytest.raises(pydantic.ValidationError, match="finite number"):
+        TaskHeader.model_validate({"task": "t", "tree": "success", "tick_hz": value})
