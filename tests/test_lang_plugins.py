@@ -162,6 +162,8 @@ def test_broken_entry_point_breaks_only_the_tasks_that_use_it(tmp_path):
     (tmp_path / "t.yaml").write_text("task: t\ntree: success\n")
     r = _cli_with(site, "validate", str(tmp_path / "t.yaml"))
     assert r.returncode == 0, r.stderr
+    assert ("warning: plugins: entry point 'demo = demo_plugin' (group bt_manip.skills, distribution demo-plugin) "
+            "failed to import: ImportError: broken on purpose") in r.stderr
     (tmp_path / "u.yaml").write_text("task: u\ntree: ping\n")
     r = _cli_with(site, "validate", str(tmp_path / "u.yaml"))
     assert r.returncode == 2 and "Traceback" not in r.stderr

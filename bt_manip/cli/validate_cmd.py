@@ -100,6 +100,10 @@ def main(args) -> int:
                     extra.append(f"plugin nodes {', '.join(kinds)} checked from the plugin's source without "
                                  "running it (its own validators not run; --trust-plugins runs them)")
         print(f"ok: {path} ({spec.task}: {n} nodes{'; ' + '; '.join(extra) if extra else ''})")
+    from ..plugins import base_registry
+
+    for d in base_registry().broken:  # left out; only tasks using their kinds fail
+        print(f"warning: {d}", file=sys.stderr)
     if bad:
         print(f"{bad} of {len(args.tasks)} files are invalid", file=sys.stderr)
         return 2
