@@ -239,3 +239,23 @@ def test_task_schema_names_the_kinds_a_misspelt_criterion_could_be():
     node = json.loads((ROOT / "task.schema.json").read_text())["$defs"]["node"]["anyOf"][1]
     assert "lift" in node["propertyNames"]["enum"] and "pick" in node["propertyNames"]["enum"]
     assert node["properties"]["lift"]["markdownDescription"].startswith("**lift** (leaf): ")
+
+
+def test_a_plugin_node_whose_fields_cannot_be_read_is_reported_unchecked(tmp_path):
+    (tmp_path / "pyproject.toml").touch()
+    (tmp_path / "base.py").write_text("from bt_manip import NodeSpec\n\nclass Base(NodeSpec):\n    x: float = 1.0\n")
+    (tmp_path / "p.py").write_text(textwrap.dedent('''\
+        from py_trees.behaviours import Success
+        from base import Base
+
+        class S(Base):
+            """Inherits fields from another module."""
+
+        def register(registry):
+            registry.register("opaque", S, lambda spec, ctx: Success(name="o"))
+        '''))
+    task = tmp_path / "t.yaml"
+    task.write_text("task: t\nplugins: [p.py]\ntree: {opaque: {x: 2.0}}\n")
+    r = _cli("validate", str(task))
+    assert r.returncode == 0, r.stderr
+    assert "the fields of plugin nodes opaque were NOT checked" in r.stdout

@@ -95,10 +95,15 @@ def main(args) -> int:
             if not trust:
                 from ..spec.plugin_ast import is_static
 
-                kinds = sorted({n.kind for n in spec.tree.walk() if is_static(type(n))})
+                static = [n for n in spec.tree.walk() if is_static(type(n))]
+                kinds = sorted({n.kind for n in static if getattr(type(n), "static_fields_known", True)})
+                opaque = sorted({n.kind for n in static} - set(kinds))
                 if kinds:
                     extra.append(f"plugin nodes {', '.join(kinds)} checked from the plugin's source without "
                                  "running it (its own validators not run; --trust-plugins runs them)")
+                if opaque:
+                    extra.append(f"the fields of plugin nodes {', '.join(opaque)} were NOT checked: they cannot be "
+                                 "read from the source (--trust-plugins imports the plugin to check them)")
         print(f"ok: {path} ({spec.task}: {n} nodes{'; ' + '; '.join(extra) if extra else ''})")
     from ..plugins import base_registry
 
