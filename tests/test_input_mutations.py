@@ -327,7 +327,7 @@ def test_a_10000_object_scene_is_refused_by_the_object_limit(tmp_path):
 
 
 # -- the command line: exit 2, no traceback, no internal error --------------------------------------------
-@pytest.mark.parametrize("which, path, value, words", [
+CLI_CASES = [
     ("scene", ("humans", 0, "start_m", 0), INF, "not a finite number"),
     ("scene", ("objects", 0, "region", "x_m"), [NAN, NAN], "not a finite number"),
     ("scene", ("robot", "base_yaw_rad"), INF, "not a finite number"),
@@ -335,18 +335,27 @@ def test_a_10000_object_scene_is_refused_by_the_object_limit(tmp_path):
     ("scene", ("physics", "time_step_s"), 1e-300, ">= 0.0001"),
     ("task", ("blackboard",), {"../bt1/cup": 1}, "is not a key name"),
     ("task", ("tree", "sequence", 6, "retreat", "direction"), [NAN, 0.0, 0.0], "not a finite number"),
-])
-def test_bt_validate_exits_2_with_the_message(tmp_path, which, path, value, words):
-    _scene_dir(tmp_path)
-    scene = _set(SCENE, path, value) if which == "scene" else SCENE
-    _write(tmp_path, "scene.yaml", scene)
-    task = _set(TASK, path, value) if which == "task" else TASK
-    f = _write(tmp_path, "task.yaml", task)
-    r = subprocess.run([sys.executable, "-m", "bt_manip", "validate", str(f)], capture_output=True, text=True,
-                       cwd=ROOT, timeout=120)
+]
+
+
+def test_bt_validate_exits_2_with_each_message(tmp_path):
+    """One `bt validate` over a task per case (each in its own project with its own scene)."""
+    tasks, expected = [], []
+    for i, (which, path, value, words) in enumerate(CLI_CASES):
+        d = tmp_path / f"case{i}"
+        d.mkdir()
+        _scene_dir(d)
+        _write(d, "scene.yaml", _set(SCENE, path, value) if which == "scene" else SCENE)
+        tasks.append(str(_write(d, "task.yaml", _set(TASK, path, value) if which == "task" else TASK)))
+        expected.append((f"{d / (which + '.yaml')}:", words))
+    r = subprocess.run([sys.executable, "-m", "bt_manip", "validate", *tasks], capture_output=True, text=True,
+                       cwd=ROOT, timeout=300)
     assert r.returncode == 2, r.stdout + r.stderr
-    assert words in r.stderr and "internal error" not in r.stderr and "Traceback" not in r.stderr
-    assert f"{tmp_path / (which + '.yaml')}:" in r.stderr
+    assert "internal error" not in r.stderr and "Traceback" not in r.stderr and r.stdout == ""
+    lines = r.stderr.splitlines()
+    for where, words in expected:
+        assert any(line.startswith(f"error: {where}") and words in line for line in lines), (where, words, lines)
+    assert lines[-1] == f"{len(CLI_CASES)} of {len(CLI_CASES)} files are invalid"
 
 
 @pytest.mark.parametrize("value", [NAN, INF, -INF])
