@@ -373,3 +373,11 @@ def test_models_refuse_non_finite_numbers_from_python_too(value):
         HumanSpec.model_validate({"name": "a", "start_m": [value, 0.0]})
     with pytest.raises(pydantic.ValidationError, match="finite number"):
         TaskHeader.model_validate({"task": "t", "tree": "success", "tick_hz": value})
+
+
+def test_a_directory_given_as_scene_is_named_as_such(tmp_path):
+    _scene_dir(tmp_path)
+    _write(tmp_path, "scene.yaml", SCENE)
+    with pytest.raises(TaskError) as ei:
+        load_task(_write(tmp_path, "task.yaml", TASK), scene=tmp_path / "adir")
+    assert f"--scene: {tmp_path / 'adir'} is a directory, not a scene file" in str(ei.value)

@@ -644,7 +644,9 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     if scene_override is not None:
         scene_label = str(scene_override)
         other = Path(scene_override)
-        if not other.is_file():
+        if other.is_dir():
+            errors.append(Diagnostic(None, "--scene", f"{scene_override} is a directory, not a scene file"))
+        elif not other.is_file():
             hint = did_you_mean_file(str(scene_override), other.resolve())
             errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} "
                                                       f"(tried {other.resolve()}){hint}"))
