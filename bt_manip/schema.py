@@ -100,6 +100,9 @@ def _node_schema(registry: Registry, defs: dict, in_body: bool, subtrees: dict |
         body: dict[str, Any] = {"type": "object", "properties": body_props, "additionalProperties": False}
         if required:
             body["required"] = required
+        if info.get("conflict"):  # defined differently in the files the schema was made from
+            body, required = {"type": "object"}, []
+            info = dict(info, description=f"defined differently in several files ({info['signature']}, ...)")
         desc = f"Subtree {info['signature']}: {info['description']}".rstrip(": ")
         props[name] = dict(body if required else {"anyOf": [body, {"type": "null"}]}, description=desc,
                            markdownDescription=f"**{name}** (subtree): `{info['signature']}`"

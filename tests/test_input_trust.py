@@ -259,3 +259,13 @@ def test_a_plugin_node_whose_fields_cannot_be_read_is_reported_unchecked(tmp_pat
     r = _cli("validate", str(task))
     assert r.returncode == 0, r.stderr
     assert "the fields of plugin nodes opaque were NOT checked" in r.stdout
+
+
+def test_a_subtree_defined_twice_differently_is_accepted_loosely(tmp_path):
+    d = tmp_path / "tasks"
+    d.mkdir()
+    (d / "a.yaml").write_text("subtrees:\n  go:\n    params: {n: int}\n    tree: success\n")
+    (d / "b.yaml").write_text("subtrees:\n  go:\n    params: {x: float}\n    tree: success\n")
+    v = jsonschema.Draft202012Validator(json.loads(schema_text([str(d)])))
+    assert v.is_valid({"task": "t", "tree": {"go": {"n": 1}}}) and v.is_valid({"task": "t", "tree": {"go": {"x": 1.0}}})
+    assert not v.is_valid({"task": "t", "tree": {"goo": {"n": 1}}})

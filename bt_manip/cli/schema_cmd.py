@@ -55,7 +55,9 @@ def registry_and_subtrees(task: str | list[str] | None, *, trust_plugins: bool =
             else:
                 registry.add_missing(reg)
             for name, info in subs.items():
-                subtrees.setdefault(name, info)
+                known = subtrees.setdefault(name, info)
+                if known.get("signature") != info.get("signature"):  # two files, two definitions
+                    subtrees[name] = dict(known, conflict=True)
     return registry or base_registry(), subtrees
 
 
