@@ -1,4 +1,6 @@
-"""Entry points. Exit codes: 0 success, 1 task failed, 2 invalid input, 3 emergency stop."""
+"""Entry points. Exit codes: 0 success, 1 task failed, 2 invalid input, 3 emergency stop, 4 an
+output (report, recording, trace, MCAP) could not be written completely, 70 internal error (a bug
+in bt_manip), 130 / 143 interrupted by SIGINT / SIGTERM (README, "Exit codes")."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ import sys
 import traceback
 
 from ..errors import TaskError
+from ..runner import EXIT_INTERNAL, EXIT_OUTPUT, EXIT_SIGINT, EXIT_SIGTERM, OutputError
 from . import run_cmd, schema_cmd, show_cmd, skills_cmd, validate_cmd
 from . import eval_cmd
 from .common import print_error
@@ -24,14 +27,32 @@ COMMANDS = {
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bt", description="Behaviour-tree manipulation tasks on a pybullet plant.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     parser.commands = {name: mod.add_parser(sub, name) for name, mod in COMMANDS.items()}  # type: ignore[attr-defined]
     return parser
 
 
+def version() -> str:
+    """The installed distribution's version (the source tree's when it is not installed)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("bt_manip")
+    except PackageNotFoundError:
+        from .. import __version__
+
+        return __version__
+
+
 def _dispatch(argv: list[str] | None, prog_prefix: list[str] | None = None) -> int:
     parser = build_parser()
-    args, extra = parser.parse_known_args((prog_prefix or []) + list(sys.argv[1:] if argv is None else argv))
+    args_in = list(sys.argv[1:] if argv is None else argv)
+    if prog_prefix and args_in[:1] in (["--version"], ["-V"]):
+        print(f"bt-run {version()}")
+        return 0
+    args, extra = parser.parse_known_args((prog_prefix or []) + args_in)
     if extra:  # reported by the command's own parser, so its usage is shown (not the top-level one)
         sub = parser.commands[args.command]
         if prog_prefix:
@@ -42,9 +63,13 @@ def _dispatch(argv: list[str] | None, prog_prefix: list[str] | None = None) -> i
     except TaskError as exc:
         print_error(exc)
         return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_OUTPUT
+    except KeyboardInterrupt as exc:
+        name = exc.args[0] if exc.args else "SIGINT"
+        print(f"interrupted ({name})", file=sys.stderr)
+        return EXIT_SIGTERM if name == "SIGTERM" else EXIT_SIGINT
     except BrokenPipeError:
         return 0
     except Exception as exc:  # an internal error: say so plainly; the trace only on request
@@ -53,7 +78,7 @@ def _dispatch(argv: list[str] | None, prog_prefix: list[str] | None = None) -> i
             traceback.print_exc()
         else:
             print("(set BT_MANIP_DEBUG=1 for the traceback)", file=sys.stderr)
-        return 1
+        return EXIT_INTERNAL
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,9 +91,23 @@ def run_main(argv: list[str] | None = None) -> int:
     return _dispatch(argv, ["run"])
 
 
+def _exit(code: int) -> None:
+    """Exit with ``code``. After a signal the process ends at once, once its output is flushed:
+    the report and logs are written and closed by then, and the interpreter's teardown (threads of
+    native libraries, module cleanup) can take most of a second on a loaded machine."""
+    if code in (EXIT_SIGINT, EXIT_SIGTERM):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    sys.exit(code)
+
+
 def console_main() -> None:
-    sys.exit(main())
+    _exit(main())
 
 
 def console_run_main() -> None:
-    sys.exit(run_main())
+    _exit(run_main())

@@ -16,9 +16,10 @@ import threading
 from pathlib import Path
 
 from ..errors import TaskError
-from ..runner import run_task, ticks_text, write_report
+from ..runner import (DEFAULT_TICK_LIMIT_S, DEFAULT_WALL_LIMIT_S, EXIT_OUTPUT, OutputError, run_task,
+                      set_output_errors, ticks_text, write_report)
 from ..spec.loader import load_task
-from .common import check_output
+from .common import check_output, seconds, stdout_to_stderr
 
 
 def add_parser(sub, name):
@@ -26,7 +27,8 @@ def add_parser(sub, name):
     p.add_argument("task", metavar="TASK", help="task YAML file")
     p.add_argument("--seed", type=int, default=0, help="episode seed (scene randomisation); default 0")
     p.add_argument("--scene", metavar="SCENE", help="run on this scene file instead of the task's")
-    p.add_argument("--report", metavar="PATH", help="write the JSON report here")
+    p.add_argument("--report", metavar="PATH",
+                   help="write the JSON report here ('-': to stdout; the human-readable result then goes to stderr)")
     log = p.add_mutually_exclusive_group()
     log.add_argument("--rerun", metavar="PATH", help="write the rerun recording here (default: runs/<task>/...)")
     log.add_argument("--no-log", action="store_true", help="write no recording")
@@ -37,7 +39,18 @@ def add_parser(sub, name):
     p.add_argument("--gui", action="store_true", help="open the pybullet GUI (needs a display)")
     p.add_argument("--quiet", action="store_true",
                    help="leave out the final tree: print only the result (criteria, verdict, failure, safety, files)")
+    add_limit_flags(p)
     return p
+
+
+def add_limit_flags(p) -> None:
+    """``--tick-limit-s`` and ``--wall-limit-s`` (shared with ``bt eval``)."""
+    p.add_argument("--tick-limit-s", type=seconds, default=DEFAULT_TICK_LIMIT_S, metavar="S",
+                   help=f"wall-clock limit on one tick; a tick over it is abandoned and the run fails with "
+                        f"TICK_TIME_LIMIT (default {DEFAULT_TICK_LIMIT_S:g}; 0: none)")
+    p.add_argument("--wall-limit-s", type=seconds, default=DEFAULT_WALL_LIMIT_S, metavar="S",
+                   help=f"wall-clock limit on the episode, plant start-up included; over it the run fails with "
+                        f"WALL_TIME_LIMIT (default {DEFAULT_WALL_LIMIT_S:g}; 0: none)")
 
 
 def default_log_path(task: str, seed: int) -> Path:
@@ -62,10 +75,25 @@ def main(args) -> int:
     log_path = None
     if not args.no_log:
         log_path = Path(args.rerun) if args.rerun else default_log_path(spec.task, args.seed)
-    for flag, out in (("--report", args.report), ("--rerun" if args.rerun else "recording", log_path),
-                      ("--mcap", args.mcap), ("--trace", args.trace)):
-        if out is not None:
-            check_output(flag, out)  # before the run: a bad path is exit 2, not a lost run
+    to_stdout = args.report == "-"
+    outputs = [(flag, out) for flag, out in (("--report", None if to_stdout else args.report),
+                                              ("--rerun" if args.rerun else "recording", log_path),
+                                              ("--mcap", args.mcap), ("--trace", args.trace)) if out is not None]
+    for flag, out in outputs:
+        check_output(flag, out)  # before the run: a bad path is exit 2, not a lost run
+    from ..log.outputs import lock_output, release_outputs
+
+    try:
+        for flag, out in outputs:
+            if flag != "--report":  # written as the run goes: one run at a time (the report is atomic)
+                lock_output(flag, out)
+        with stdout_to_stderr(to_stdout) as real_stdout:
+            return _run(args, spec, log_path, real_stdout)
+    finally:
+        release_outputs()
+
+
+def _run(args, spec, log_path, real_stdout) -> int:
     observers = []
     if not args.no_log:
         from ..log.recorder import RerunRecorder
@@ -81,14 +109,30 @@ def main(args) -> int:
         observers.append(TraceWriter(args.trace))
     final = FinalTree()
     observers.append(final)
-    report = run_task(spec, seed=args.seed, scene=args.scene, gui=args.gui, observers=observers)
+    report = run_task(spec, seed=args.seed, scene=args.scene, gui=args.gui, observers=observers,
+                      tick_limit_s=args.tick_limit_s or None, wall_limit_s=args.wall_limit_s or None)
+    report_error = None
     if args.report:
-        write_report(report, args.report)
+        try:
+            if args.report == "-":
+                real_stdout.write(_json(report))
+                real_stdout.flush()
+            else:
+                write_report(report, args.report)
+        except OutputError as exc:
+            report_error = str(exc)
+            set_output_errors(report, report["output_errors"] + [report_error])
     if not args.quiet:
         print(final.text)
         print()
-    _print_result(report, args)
+    _print_result(report, args, report_written=report_error is None)
     return int(report["exit_code"])
+
+
+def _json(report: dict) -> str:
+    import json
+
+    return json.dumps(report, indent=2, default=str) + "\n"
 
 
 class FinalTree:
@@ -105,7 +149,8 @@ class FinalTree:
     def on_end(self, run, report: dict) -> None:
         self.text = "\n".join(report["final_tree"])
         if run.error:
-            self.text += f"\n\nexception: {run.error}"
+            label = {"TIMEOUT": "time limit", "INTERRUPTED": "interrupted"}.get(run.status, "exception")
+            self.text += f"\n\n{label}: {run.error}"
             trace = getattr(run, "error_trace", None)
             if trace:
                 self.text += "\n" + _trace_tail(trace)
@@ -148,7 +193,7 @@ def _event_summary(events: list[dict]) -> list[str]:
     return out
 
 
-def _print_result(report: dict, args) -> None:
+def _print_result(report: dict, args, report_written: bool = True) -> None:
     for c in report["criteria"]:
         print(f"criterion {c['name']}: {'ok' if c['ok'] else 'FAILED'} {c['value']}")
     f = report["failure"]
@@ -167,11 +212,17 @@ def _print_result(report: dict, args) -> None:
           + (f", nearest person {near:.3f} m" if near is not None else ""))
     for line in _event_summary(s.get("events", [])):
         print(line)
-    if args.report:
+    if args.report and args.report != "-" and report_written:
         print(f"report: {args.report}")
     if report.get("log"):
         print(f"recording: {report['log']}  (open with: rerun {report['log']})")
     if report.get("mcap"):
         print(f"ROS 2 topics: {report['mcap']}  (inspect with: ros2 bag info {report['mcap']}, or open in Foxglove)")
-    for err in report.get("observer_errors", []):
-        print(f"warning: logging failed: {err}")
+    if report.get("interrupted"):
+        print(f"interrupted by {report['interrupted']}: the report and logs hold the run up to here")
+    errors = report.get("output_errors") or []
+    for err in errors:
+        print(f"error: output incomplete: {err}", file=sys.stderr)
+    if errors:
+        print(f"exit {EXIT_OUTPUT}: {len(errors)} output{'s' if len(errors) > 1 else ''} could not be written "
+              "completely (what was written up to then is kept)", file=sys.stderr)

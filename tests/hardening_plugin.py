@@ -1,0 +1,82 @@
+"""Leaves that misbehave, for the hardening tests (loaded as a task plugin).
+
+``hang``: RUNNING for ``after_ticks`` ticks, then its ``update()`` never returns (``how: spin`` a
+busy Python loop, ``how: sleep`` one long ``time.sleep``). ``setup_raises``: its ``setup()``
+raises ``RuntimeError``. ``init_raises``: its ``initialise()`` raises ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal
+
+from py_trees.common import Status
+from pydantic import Field
+
+from bt_manip.skills.base import Skill
+from bt_manip.spec.base import NodeSpec
+
+
+class HangSpec(NodeSpec):
+    """RUNNING for ``after_ticks`` ticks, then a tick that never returns."""
+
+    how: Literal["spin", "sleep"] = "spin"
+    after_ticks: int = Field(3, ge=0)
+
+
+class Hang(Skill):
+    """Never SUCCESS or FAILURE: RUNNING, then stuck in ``update()``."""
+
+    needs_plant = False
+
+    def start(self) -> None:
+        self.n = 0
+
+    def poll(self) -> Status:
+        self.n += 1
+        self.feedback_message = f"tick {self.n}"
+        if self.n > self.spec.after_ticks:
+            if self.spec.how == "sleep":
+                time.sleep(1e9)
+            while True:
+                pass
+        return Status.RUNNING
+
+
+class SetupRaisesSpec(NodeSpec):
+    """A node whose setup() raises."""
+
+
+class SetupRaises(Skill):
+    """Raises ``RuntimeError('no gripper driver')`` in ``setup()``; never ticks."""
+
+    needs_plant = False
+
+    def setup(self, **kwargs) -> None:
+        super().setup(**kwargs)
+        raise RuntimeError("no gripper driver")
+
+    def poll(self) -> Status:
+        return Status.SUCCESS
+
+
+class InitRaisesSpec(NodeSpec):
+    """A node whose initialise() raises."""
+
+
+class InitRaises(Skill):
+    """Raises ``ValueError('bad start')`` when it is first ticked."""
+
+    needs_plant = False
+
+    def initialise(self) -> None:
+        raise ValueError("bad start")
+
+    def poll(self) -> Status:
+        return Status.SUCCESS
+
+
+def register(registry):
+    registry.register("hang", HangSpec, Hang)
+    registry.register("setup_raises", SetupRaisesSpec, SetupRaises)
+    registry.register("init_raises", InitRaisesSpec, InitRaises)
