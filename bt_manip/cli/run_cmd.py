@@ -83,18 +83,19 @@ def main(args) -> int:
         check_output(flag, out)  # before the run: a bad path is exit 2, not a lost run
     from ..log.outputs import lock_output, release_outputs
 
+    started = []
     try:
         for flag, out in outputs:
             if flag != "--report":  # written as the run goes: one run at a time (the report is atomic)
                 lock_output(flag, out)
         with stdout_to_stderr(to_stdout) as real_stdout:
-            return _run(args, spec, log_path, real_stdout)
+            return _run(args, spec, log_path, real_stdout, started)
     finally:
-        release_outputs()
+        release_outputs(remove_unwritten=not started)
 
 
-def _run(args, spec, log_path, real_stdout) -> int:
-    observers = []
+def _run(args, spec, log_path, real_stdout, started: list) -> int:
+    observers: list = [_Started(started)]
     if not args.no_log:
         from ..log.recorder import RerunRecorder
 
@@ -133,6 +134,22 @@ def _json(report: dict) -> str:
     import json
 
     return json.dumps(report, indent=2, default=str) + "\n"
+
+
+class _Started:
+    """Observer that notes that the run began (its output files are then the run's, even empty)."""
+
+    def __init__(self, flag: list):
+        self.flag = flag
+
+    def on_start(self, run) -> None:
+        self.flag.append(True)
+
+    def on_tick(self, run) -> None:
+        pass
+
+    def on_end(self, run, report: dict) -> None:
+        self.flag.append(True)
 
 
 class FinalTree:

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import TaskError
+from ..runner import DEFAULT_TICK_LIMIT_S, DEFAULT_WALL_LIMIT_S
 from .episode import RECORD_MODES, EpisodeJob, run_episode
 from .stats import failure_seeds, failures_by_reason, wilson
 
@@ -41,6 +42,7 @@ def default_workers() -> int:
 def _progress(total: int, enabled: bool, desc: str):
     from tqdm import tqdm
 
+    enabled = enabled and sys.stderr.isatty()  # a bar in a log file is thousands of carriage returns
     return tqdm(total=total, desc=desc, unit="ep", file=sys.stderr, disable=not enabled,
                 dynamic_ncols=True, mininterval=0.5, smoothing=0.1)
 
@@ -119,6 +121,8 @@ def evaluate(
     min_success: float | None = None,
     progress: bool = False,
     episode: Callable[[EpisodeJob], dict] = run_episode,
+    tick_limit_s: float | None = DEFAULT_TICK_LIMIT_S,
+    wall_limit_s: float | None = DEFAULT_WALL_LIMIT_S,
 ) -> dict:
     """Run ``episodes`` episodes of ``task`` with seeds ``seed .. seed+episodes-1``; return the report.
 
@@ -126,7 +130,13 @@ def evaluate(
     any worker starts. ``record``: ``none``, ``failures`` (keep the rerun recordings of failed
     episodes) or ``all``, in ``record_dir`` (default ``runs/<task>/eval-<time>/``), one
     ``seed<N>.rrd`` per episode; a directory that cannot be written raises :class:`TaskError` before
-    any episode runs. ``episode`` is the per-job function (for tests).
+    any episode runs. ``episode`` is the per-job function (for tests). ``tick_limit_s`` and
+    ``wall_limit_s`` are each episode's wall-clock limits (see :func:`bt_manip.run_task`).
+
+    SIGINT (``KeyboardInterrupt``) or SIGTERM (``KeyboardInterrupt("SIGTERM")``) while the episodes
+    run stops the workers at once and returns the report of the episodes that finished, with
+    ``interrupted`` set to the signal's name (None for an evaluation that ran to its end) and
+    ``episodes_requested`` the number asked for.
     """
     from ..runner import resolve_scene
     from ..spec.loader import load_task
@@ -152,11 +162,15 @@ def evaluate(
         rec_dir.mkdir(parents=True, exist_ok=True)
         rec_dir = rec_dir.resolve()
     jobs = [EpisodeJob(str(task_path.resolve()), seed + i, str(Path(scene).resolve()) if scene else None,
-                       record, str(rec_dir) if rec_dir else None) for i in range(episodes)]
+                       record, str(rec_dir) if rec_dir else None, tick_limit_s=tick_limit_s or None,
+                       wall_limit_s=wall_limit_s or None) for i in range(episodes)]
     bar = _progress(episodes, progress, spec.task)
     done = [0, 0]
+    finished: list[dict] = []
+    interrupted = None
 
     def on_row(row: dict) -> None:
+        finished.append(row)
         done[0] += 1
         done[1] += int(row["success"])
         bar.set_postfix_str(f"success {done[1]}/{done[0]} = {100.0 * done[1] / done[0]:.1f}%", refresh=False)
@@ -172,10 +186,13 @@ def evaluate(
             from .local import run_local
 
             rows = run_local(jobs, n_workers, on_row, episode=episode)
+    except KeyboardInterrupt as exc:  # the workers are stopped by now; keep every finished episode
+        interrupted = str(exc.args[0]) if exc.args and exc.args[0] in ("SIGINT", "SIGTERM") else "SIGINT"
+        rows = list(finished)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    if rec_dir is not None and not record_dir and not any(rec_dir.iterdir()):
+    if rec_dir is not None and not record_dir and rec_dir.is_dir() and not any(rec_dir.iterdir()):
         rec_dir.rmdir()  # the default directory, and nothing was kept in it (no episode failed)
         rec_dir = None
     report = summarise(
@@ -190,9 +207,13 @@ def evaluate(
         record=record,
         record_dir=str(rec_dir) if rec_dir else None,
     )
+    report["episodes_requested"] = episodes
+    report["interrupted"] = interrupted
+    report["tick_limit_s"] = tick_limit_s or None
+    report["wall_limit_s"] = wall_limit_s or None
     report["wall_time_s"] = round(wall, 4)
-    report["episodes_per_s"] = round(episodes / wall, 4) if wall > 0 else None
+    report["episodes_per_s"] = round(len(rows) / wall, 4) if wall > 0 else None
     report["min_success"] = min_success
-    report["passed"] = min_success is None or report["success_rate"] >= min_success
+    report["passed"] = interrupted is None and (min_success is None or report["success_rate"] >= min_success)
     report["per_episode"] = report.pop("per_episode")  # the long list last
     return report

@@ -15,6 +15,8 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..runner import DEFAULT_TICK_LIMIT_S, DEFAULT_WALL_LIMIT_S
+
 RECORD_MODES = ("none", "failures", "all")
 
 #: Loaded tasks of this process, by (path, modification time): a worker loads each task once.
@@ -30,6 +32,9 @@ class EpisodeJob:
     scene: str | None = None
     record: str = "none"  # one of RECORD_MODES
     record_dir: str | None = None
+    #: Wall-clock limits of the episode (``run_task``'s ``tick_limit_s`` and ``wall_limit_s``).
+    tick_limit_s: float | None = DEFAULT_TICK_LIMIT_S
+    wall_limit_s: float | None = DEFAULT_WALL_LIMIT_S
 
     def record_path(self) -> Path | None:
         if self.record == "none" or self.record_dir is None:
@@ -84,10 +89,13 @@ def row_from_report(report: dict, wall_time_s: float) -> dict:
     }
 
 
-def exception_row(job: EpisodeJob, message: str, wall_time_s: float = 0.0) -> dict:
-    """The row of an episode that raised or whose worker died: a failure with reason EXCEPTION."""
+def exception_row(job: EpisodeJob, message: str, wall_time_s: float = 0.0, *, status: str = "ERROR",
+                  reason: str = "EXCEPTION") -> dict:
+    """The row of an episode that raised or whose worker died: a failure with reason EXCEPTION
+    (or the ``status`` and ``reason`` given, e.g. TIMEOUT / WALL_TIME_LIMIT for a worker killed
+    because its episode ran far over its wall-time limit)."""
     return {
-        "seed": job.seed, "success": False, "exit_code": 1, "status": "ERROR", "reason": "EXCEPTION",
+        "seed": job.seed, "success": False, "exit_code": 1, "status": status, "reason": reason,
         "node": None, "message": message, "ticks": None, "ended_in_tick": None, "sim_time_s": None,
         "wall_time_s": round(wall_time_s, 4), "peak_force_n": None, "max_tcp_speed_mps": None,
         "min_human_distance_m": None, "estop": False, "objects": {}, "log": None,
@@ -101,7 +109,8 @@ def run_episode(job: EpisodeJob) -> dict:
     spec = load_cached(job.task_path)
     recorder = _recorder(job)  # deletes its file at the end unless the mode keeps it
     t0 = time.perf_counter()  # the episode: plant, tree and run; not loading the task file
-    report = run_task(spec, seed=job.seed, scene=job.scene, observers=[recorder] if recorder else [])
+    report = run_task(spec, seed=job.seed, scene=job.scene, observers=[recorder] if recorder else [],
+                      tick_limit_s=job.tick_limit_s, wall_limit_s=job.wall_limit_s)
     return row_from_report(report, time.perf_counter() - t0)
 
 

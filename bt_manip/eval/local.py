@@ -4,7 +4,10 @@ Each worker is its own Python process (:mod:`bt_manip.eval.worker`) with its own
 clients, and runs one episode at a time. The parent hands out episodes one by one over a pipe per
 worker, so it always knows which episode each worker holds: when a worker dies (a segfault in a
 native library, ``os._exit`` in a plugin, the OOM killer), that episode becomes a failure with
-reason ``EXCEPTION``, a fresh worker takes its place, and the evaluation goes on.
+reason ``EXCEPTION``, a fresh worker takes its place, and the evaluation goes on. A worker whose
+episode runs :data:`KILL_MARGIN_S` past the episode's wall-time limit (the worker's own limit
+could not stop it: native code that never returns) is killed the same way, its episode a failure
+with reason ``WALL_TIME_LIMIT``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,9 @@ from multiprocessing.connection import Connection, wait
 from typing import Callable, Iterable
 
 from .episode import EpisodeJob, exception_row, run_episode
+
+#: How long past an episode's wall-time limit the parent waits for its row before killing the worker (s).
+KILL_MARGIN_S = 30.0
 
 
 #: The worker's start: pybullet prints its build time to stderr from C when imported (and importing
@@ -96,6 +102,11 @@ class _Worker:
         self.inp.close()
 
 
+def _overdue(w: "_Worker") -> bool:
+    limit = w.job.wall_limit_s if w.job is not None else None
+    return bool(limit) and time.perf_counter() - w.t0 > limit + KILL_MARGIN_S
+
+
 def run_local(
     jobs: Iterable[EpisodeJob],
     workers: int,
@@ -121,13 +132,24 @@ def run_local(
             pool.append(w)
         while pool:
             by_conn = {w.inp: w for w in pool}
-            for conn in wait(list(by_conn)):
+            ready = wait(list(by_conn), timeout=1.0)
+            overdue = [w for w in pool if w.inp not in ready and _overdue(w)]
+            for conn in ready + [w.inp for w in overdue]:
                 w = by_conn[conn]
                 try:
+                    if w in overdue:
+                        w.proc.kill()
+                        w.proc.wait()
+                        limit = w.job.wall_limit_s
+                        row = exception_row(w.job, f"the episode did not end within wall_limit_s = {limit:g} s "
+                                                   f"(+{KILL_MARGIN_S:g} s); its worker process was killed",
+                                            time.perf_counter() - w.t0, status="TIMEOUT", reason="WALL_TIME_LIMIT")
+                        raise EOFError
                     row = conn.recv()
-                except (EOFError, OSError):  # the worker died holding its job
+                except (EOFError, OSError):  # the worker died holding its job (or was killed, above)
                     code = w.proc.wait()
-                    row = exception_row(w.job, _death(code), time.perf_counter() - w.t0)
+                    if w not in overdue:
+                        row = exception_row(w.job, _death(code), time.perf_counter() - w.t0)
                     w.close()
                     pool.remove(w)
                     w = _Worker(blob) if pending else None

@@ -51,12 +51,13 @@ def lock_output(flag: str, path: str | Path, *, directory: bool = False) -> None
     _HELD[key] = (fd, created)
 
 
-def release_outputs() -> None:
-    """Release every lock; a file this process created and never wrote (the run ended before
-    it started, e.g. on invalid input) is removed again."""
+def release_outputs(remove_unwritten: bool = False) -> None:
+    """Release every lock. With ``remove_unwritten`` (the run never started, e.g. its task did
+    not fit the scene), a file this process created for the lock and that is still empty is
+    removed again."""
     for key, (fd, created) in list(_HELD.items()):
         try:
-            if created and os.path.isfile(key) and os.path.getsize(key) == 0:
+            if remove_unwritten and created and os.path.isfile(key) and os.path.getsize(key) == 0:
                 os.unlink(key)
         except OSError:
             pass

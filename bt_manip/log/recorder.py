@@ -34,8 +34,13 @@ What is in the file (timelines ``tick`` and ``sim_time``; the default blueprint 
   with their reasons, exceptions with their node, and the run's outcome as the last line.
 
 Nothing lost: the file is rerun's streaming file sink, written as the run goes; per-tick values are
-sent every ``flush_every`` ticks, and :meth:`on_end` (which the runner calls after success, failure,
-e-stop, an exception in a skill or plugin, and Ctrl-C) sends the rest and closes the file.
+sent and written to the file every ``flush_every`` ticks, and :meth:`on_end` (which the runner
+calls after success, failure, e-stop, an exception in a skill or plugin, a time limit, and
+SIGINT/SIGTERM) sends the rest and closes the file. A process killed outright (SIGKILL) leaves the
+file without its footer, readable up to the last flush (:mod:`bt_manip.log.rrd`). When the file
+cannot be written (a full disk), the recorder stops writing, cuts any partial message off the end
+(the file stays readable up to its last complete message) and says so in the report's
+``observer_errors``: the run then exits 4.
 """
 
 from __future__ import annotations
@@ -52,12 +57,24 @@ from .blueprint import default_blueprint
 from .camera_log import CameraLogger
 from .columns import ColumnBatch
 from .markers import MarkerLogger
+from .rrd import rrd_status, truncate_to_complete
 from .scene3d import SceneLogger
 from .signals import deferred_signals
 from .tree_log import TreeLogger, layout_bounds, tree_layout, walk
 
 RECORD_MODES = ("failures", "all", "none")
 _EVENT_LEVEL = {"estop": "ERROR", "protective_stop": "WARN"}
+
+
+def _write_error(path: Path, exc: BaseException) -> str:
+    """Why rerun's file writer stopped, in words: its own error says only that it stopped."""
+    try:
+        st = os.statvfs(path.parent)
+        if st.f_bavail * st.f_frsize < 1024 * 1024:
+            return f"No space left on device ({path.parent} is full)"
+    except OSError:
+        pass
+    return f"rerun could not write the file: {exc}"
 
 
 class _StepPeaks:
@@ -115,6 +132,8 @@ class RerunRecorder:
         self.rec: rr.RecordingStream | None = None
         #: None while running; True when the file was kept, False when it was discarded.
         self.kept: bool | None = None
+        #: Why the file could not be written (then it is incomplete), or None.
+        self.error: str | None = None
 
     @classmethod
     def for_mode(cls, mode: str, path: str | Path, **kwargs) -> "RerunRecorder | None":
@@ -131,6 +150,8 @@ class RerunRecorder:
             self._start(run)
 
     def on_tick(self, run) -> None:
+        if self.error is not None:  # the file cannot be written: the rest of the run is not recorded
+            return
         with deferred_signals():
             self._tick(run)
 
@@ -192,31 +213,66 @@ class RerunRecorder:
         if self.ticks_since_flush >= self.flush_every:
             self.batch.flush()
             self.ticks_since_flush = 0
+            self._flush_file()
+
+    def _flush_file(self) -> bool:
+        """Wait until what was sent is in the file; a write error (a full disk) stops the recording."""
+        try:
+            self.rec.flush(timeout_sec=30.0)
+            return True
+        except RuntimeError as exc:  # rerun's file writer stopped ("File-writer thread shut down prematurely")
+            self.error = _write_error(self.path, exc)
+            return False
 
     def _end(self, run, report: dict) -> None:
         rec = self.rec
         if rec is None:
             return
         try:
-            self._finish(run, report)
+            if self.error is None:
+                self._finish(run, report)
         finally:
-            self.batch.flush()
-            rec.flush()
+            try:
+                if self.error is None:
+                    self.batch.flush()
+                    self._flush_file()
+            finally:
+                self._close(run, report)
+
+    def _close(self, run, report: dict) -> None:
+        rec = self.rec
+        try:
             rec.disconnect()
-            if self.peaks is not None and run.plant is not None and self.peaks in run.plant.step_hooks:
-                run.plant.step_hooks.remove(self.peaks)
-            if self.camera is not None:
-                self.camera.detach()
-            self.rec = None
-            self.kept = self.keep == "all" or not report.get("success", False)
-            if self.kept:
-                report["log"] = str(self.path)
-            else:
-                try:
-                    os.remove(self.path)
-                except FileNotFoundError:
-                    pass
-                report["log"] = None
+        except RuntimeError as exc:
+            self.error = self.error or _write_error(self.path, exc)
+        try:
+            complete, _ = rrd_status(self.path)
+        except OSError as exc:
+            complete = False
+            self.error = self.error or (exc.strerror or str(exc))
+        if not complete:
+            try:
+                kept = truncate_to_complete(self.path)
+            except OSError:
+                kept = None
+            why = self.error or "the file was not closed properly"
+            report.setdefault("observer_errors", []).append(
+                f"recording {self.path}: incomplete ({why}); "
+                + (f"readable up to its last complete message ({kept} bytes)" if kept is not None else "unreadable"))
+        if self.peaks is not None and run.plant is not None and self.peaks in run.plant.step_hooks:
+            run.plant.step_hooks.remove(self.peaks)
+        if self.camera is not None:
+            self.camera.detach()
+        self.rec = None
+        self.kept = self.keep == "all" or not report.get("success", False) or not complete
+        if self.kept:
+            report["log"] = str(self.path)
+        else:
+            try:
+                os.remove(self.path)
+            except FileNotFoundError:
+                pass
+            report["log"] = None
 
     def _set_time(self, tick: int, t: float) -> None:
         self.rec.set_time("tick", sequence=tick)
@@ -227,12 +283,12 @@ class RerunRecorder:
         if run.tick > self.last_tick:  # interrupted between the tick and this recorder's turn
             self._tick(run)
         # A run that ended inside a tick (an exception, Ctrl-C) ended during tick ``run.tick + 1``.
-        mid_tick = run.status in ("ERROR", "INTERRUPTED")
+        mid_tick = run.status in ("ERROR", "INTERRUPTED") or getattr(run, "ended_in_tick", None) is not None
         tick = run.tick + 1 if mid_tick else run.tick
         t = float(run.sim_time)
         self._set_time(tick, t)
         node = getattr(run, "error_node", None)
-        if run.status == "ERROR" and node:
+        if run.status in ("ERROR", "TIMEOUT") and node:
             self.tree.exception_nodes.add(node)
         self.tree.tick(tick, t, force=mid_tick)
         self.markers.tick()

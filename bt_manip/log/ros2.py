@@ -87,6 +87,8 @@ class McapRecorder:
         self.writer: Writer | None = None
         self.samples = 0
         self._target_cache: tuple[int, tuple] | None = None
+        #: Why the bag could not be written (then it is incomplete), or None.
+        self.error: str | None = None
 
     # -- observer protocol -------------------------------------------------------------------
     def on_start(self, run) -> None:
@@ -125,17 +127,28 @@ class McapRecorder:
             if self._hook in self.plant.step_hooks:
                 self.plant.step_hooks.remove(self._hook)
         finally:
-            self.writer.finish()
-            self._file.close()
+            try:
+                if self.error is None:
+                    self.writer.finish()
+                self._file.close()
+            except OSError as exc:
+                self.error = self.error or (exc.strerror or str(exc))
             self.writer = None
             report["mcap"] = str(self.path)
+            if self.error is not None:
+                report.setdefault("observer_errors", []).append(
+                    f"MCAP {self.path}: incomplete ({self.error}) after {self.samples} control steps; "
+                    "it has no summary (a reader must scan it) and may end inside a chunk")
 
     # -- per control step ----------------------------------------------------------------------
     def _hook(self, plant) -> None:
         self._steps += 1
-        if self._steps % self.period_steps == 0:
+        if self._steps % self.period_steps == 0 and self.error is None:
             with deferred_signals():  # never half a record
-                self.write(plant)
+                try:
+                    self.write(plant)
+                except OSError as exc:  # a full disk: the bag stops here, the run goes on
+                    self.error = exc.strerror or str(exc)
 
     def _target(self, arm):
         m = arm.motion

@@ -7,11 +7,20 @@
     rec.texts("log/events")                              # [(tick, level, text), ...]
 
 Component columns are named ``Archetype:field`` (``Scalars:scalars``, ``TextLog:text``). Files that
-were cut short (no footer) are read too: the reader streams the chunks.
+were cut short are read too, up to their last complete message: a file without its footer (the
+process was killed, SIGKILL) is streamed; one cut inside a message (a full disk) is read without
+the partial message at its end. :func:`rrd_status` says whether a file is complete, and
+:func:`truncate_to_complete` cuts a partial message off the end of a file. rerun's own tools read
+a file without a footer with ``rerun rrd verify --check-footers false FILE``, and ``rerun rrd
+merge FILE -o FIXED.rrd`` writes a copy with the footer.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
+import struct
+import tempfile
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -19,12 +28,75 @@ from typing import Any
 import pyarrow as pa
 
 
+_STREAM_MAGIC = b"RRF2"
+_FOOTER_MAGIC = b"RRF2FOOT"
+_STREAM_HEADER = 12  # magic, version, encoding options
+_MESSAGE_HEADER = 16  # kind (u64), payload length (u64)
+
+
+def rrd_status(path: str | Path) -> tuple[bool, int]:
+    """``(complete, good_bytes)`` of an ``.rrd`` file: ``complete`` when it ends with rerun's
+    footer (the stream was closed properly), ``good_bytes`` the length of its complete messages
+    (the whole file when nothing is cut off inside a message)."""
+    size = os.path.getsize(path)
+    good = 0
+    complete = False
+    with open(path, "rb") as f:
+        off = 0
+        while off < size:
+            f.seek(off)
+            head = f.read(_MESSAGE_HEADER)
+            if head[:4] == _STREAM_MAGIC and len(head) >= _STREAM_HEADER:
+                off += _STREAM_HEADER
+                good, complete = off, False
+                continue
+            if len(head) < _MESSAGE_HEADER:
+                break
+            kind, n = struct.unpack("<QQ", head)
+            if off + _MESSAGE_HEADER + n > size:
+                break
+            off += _MESSAGE_HEADER + n
+            good, complete = off, False
+            if kind == 0:  # the end of a stream; its footer follows
+                f.seek(off)
+                tail = f.read(64)
+                at = tail.find(_FOOTER_MAGIC)
+                if at < 0 or len(tail) < at + len(_FOOTER_MAGIC) + 4:
+                    break
+                off += at + len(_FOOTER_MAGIC) + 4
+                good, complete = off, True
+    return complete and good == size, good
+
+
+def truncate_to_complete(path: str | Path) -> int:
+    """Cut a partial message off the end of ``path``; return the bytes kept."""
+    _, good = rrd_status(path)
+    if good < os.path.getsize(path):
+        os.truncate(path, good)
+    return good
+
+
 class Recording:
     def __init__(self, path: str | Path):
+        self.path = Path(path)
+        _, good = rrd_status(self.path)
+        if good < self.path.stat().st_size:  # cut inside a message: read the complete ones
+            with tempfile.TemporaryDirectory(prefix="bt-rrd-") as tmp:
+                part = Path(tmp) / self.path.name
+                with open(self.path, "rb") as src, open(part, "wb") as dst:
+                    shutil.copyfileobj(_Head(src, good), dst)
+                self._read(part)
+        else:
+            self._read(self.path)
+
+    def _read(self, path: Path) -> None:
+        import warnings
+
         from rerun.chunk import RrdReader
 
-        self.path = Path(path)
-        reader = RrdReader(self.path)
+        with warnings.catch_warnings():  # "no footer/manifest": expected of a file cut short
+            warnings.simplefilter("ignore")
+            reader = RrdReader(path)
         #: View name -> view class ('Graph', '3D', 'TimeSeries', ...) of the default blueprint.
         self.blueprint_views: dict[str, str] = {}
         for store in reader.blueprints():
@@ -118,6 +190,21 @@ class Recording:
             v = self.latest(ent, "StateChange:state", tick)
             out[path] = v[0] if v else "INVALID"
         return out
+
+
+class _Head:
+    """The first ``n`` bytes of a binary file, as a readable file."""
+
+    def __init__(self, f, n: int):
+        self.f, self.left = f, n
+
+    def read(self, size: int = -1) -> bytes:
+        if self.left <= 0:
+            return b""
+        size = self.left if size < 0 else min(size, self.left)
+        data = self.f.read(size)
+        self.left -= len(data)
+        return data
 
 
 def read_recording(path: str | Path) -> Recording:

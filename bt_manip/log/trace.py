@@ -21,6 +21,7 @@ run ends.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 
@@ -29,12 +30,18 @@ def _r(v: float | None, nd: int = 5) -> float | None:
 
 
 class TraceWriter:
-    """Runner observer that writes ``path`` (JSON lines)."""
+    """Runner observer that writes ``path`` (JSON lines).
+
+    When a line cannot be written (a full disk) the trace stops there: a partial last line is cut
+    off, so the file holds the complete lines of the ticks before, and the report's
+    ``observer_errors`` says so (the run exits 4)."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.file = None
         self.lines = 0
+        self.error: str | None = None
+        self.good_bytes = 0
 
     def on_start(self, run) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -64,18 +71,45 @@ class TraceWriter:
         return row
 
     def on_tick(self, run) -> None:
-        self.file.write(json.dumps(self.row(run)) + "\n")
-        self.file.flush()
+        if self.file is None or self.error is not None:
+            return
+        line = json.dumps(self.row(run)) + "\n"
+        try:
+            self.file.write(line)
+            self.file.flush()
+        except OSError as exc:
+            self._fail(exc)
+            return
         self.lines += 1
+        self.good_bytes += len(line.encode("utf-8"))
+
+    def _fail(self, exc: OSError) -> None:
+        self.error = exc.strerror or str(exc)
+        try:
+            self.file.close()
+        except OSError:
+            pass
+        self.file = None
+        try:
+            os.truncate(self.path, self.good_bytes)  # drop a partial last line
+        except OSError:
+            pass
 
     def on_end(self, run, report: dict) -> None:
         if self.file is not None:
-            self.file.close()
+            try:
+                self.file.close()
+            except OSError as exc:
+                self.file = None
+                self._fail(exc)
             self.file = None
         report["trace"] = str(self.path)
+        if self.error is not None:
+            report.setdefault("observer_errors", []).append(
+                f"trace {self.path}: incomplete ({self.error}); it holds the first {self.lines} ticks")
 
 
 def read_trace(path: str | Path) -> list[dict]:
-    """The rows of a trace file."""
+    """The rows of a trace file (a last line without its newline, cut off by a killed run, is left out)."""
     with Path(path).open(encoding="utf-8") as f:
-        return [json.loads(line) for line in f if line.strip()]
+        return [json.loads(line) for line in f if line.strip() and line.endswith("\n")]
