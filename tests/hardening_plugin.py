@@ -1,7 +1,8 @@
 """Leaves that misbehave, for the hardening tests (loaded as a task plugin).
 
 ``hang``: RUNNING for ``after_ticks`` ticks, then its ``update()`` never returns (``how: spin`` a
-busy Python loop, ``how: sleep`` one long ``time.sleep``). ``setup_raises``: its ``setup()``
+busy Python loop, ``how: sleep`` one long ``time.sleep``); with ``seeds`` only in episodes of those
+seeds (the plant's seed), SUCCESS at once in the others. ``setup_raises``: its ``setup()``
 raises ``RuntimeError``. ``init_raises``: its ``initialise()`` raises ``ValueError``.
 """
 
@@ -22,6 +23,7 @@ class HangSpec(NodeSpec):
 
     how: Literal["spin", "sleep"] = "spin"
     after_ticks: int = Field(3, ge=0)
+    seeds: list[int] | None = None
 
 
 class Hang(Skill):
@@ -33,6 +35,8 @@ class Hang(Skill):
         self.n = 0
 
     def poll(self) -> Status:
+        if self.spec.seeds is not None and (self.plant is None or self.plant.seed not in self.spec.seeds):
+            return Status.SUCCESS
         self.n += 1
         self.feedback_message = f"tick {self.n}"
         if self.n > self.spec.after_ticks:

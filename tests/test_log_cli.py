@@ -67,9 +67,10 @@ def test_ctrl_c_mid_run_leaves_a_complete_recording(tmp_path, write_task, sig):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 1, out + err
+    assert proc.returncode == (143 if sig == signal.SIGTERM else 130), out + err
     report = json.loads(report_path.read_text())
     assert report["status"] == "INTERRUPTED" and report["log"] == str(rrd_path)
+    assert report["interrupted"] == sig.name
     assert report["ticks"] > 10
     assert check_for_rrd_footer(rrd_path)  # closed properly, not cut off
     rrd = read_recording(rrd_path)
