@@ -1,8 +1,10 @@
-"""Ctrl-C (SIGINT) and SIGTERM held back while a recorder writes, so files are never cut mid-record.
+"""Ctrl-C (SIGINT), SIGTERM and the run guard's SIGALRM held back while a recorder writes, so
+files are never cut mid-record.
 
-Python raises ``KeyboardInterrupt`` between any two bytecodes. Inside a recorder that could mean
-half of a batch sent (and sent again at the end), or an MCAP record half written. Within
-:func:`deferred_signals` the two signals are only noted; they take effect, with the handlers that
+Python raises ``KeyboardInterrupt`` between any two bytecodes (and the run guard's SIGALRM handler
+raises inside whatever code runs, :class:`bt_manip.runner.RunGuard`). Inside a recorder that could
+mean half of a batch sent (and sent again at the end), or an MCAP record half written. Within
+:func:`deferred_signals` the three signals are only noted; they take effect, with the handlers that
 were installed before, as soon as the block is left. Outside the main thread (where Python runs no
 signal handlers) it does nothing.
 """
@@ -12,7 +14,7 @@ from __future__ import annotations
 import signal
 import threading
 
-_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
 
 
 class deferred_signals:
