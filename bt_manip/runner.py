@@ -654,8 +654,18 @@ def write_report(report: dict, path: str | Path, flag: str = "--report") -> None
 
 
 def write_atomic(path: str | Path, data: bytes) -> None:
-    """``data`` to ``path`` through a temporary file in its directory and :func:`os.replace`."""
+    """``data`` to ``path`` through a temporary file in its directory and :func:`os.replace`.
+
+    A symbolic link is followed (the file it names is replaced, the link kept). A path that is not
+    a regular file (a device such as ``/dev/stdout``, a pipe) is written in place: renaming over
+    it would replace the device node."""
     path = Path(path)
+    if path.is_symlink():
+        path = path.resolve()
+    if path.exists() and not path.is_file():
+        with open(path, "wb") as f:
+            f.write(data)
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         mode = path.stat().st_mode & 0o777

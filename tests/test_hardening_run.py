@@ -274,6 +274,19 @@ def test_a_trace_on_a_full_device_is_exit_4(tmp_path, write_task):
     assert report["status"] == "SUCCESS" and report["exit_code"] == 4 and len(report["output_errors"]) == 1
 
 
+def test_a_report_to_a_full_device_is_exit_4_and_the_device_stays(write_task):
+    import stat
+
+    task = _task(write_task, "  success: {}\n")
+    r = run_cli("run", str(task), "--no-log", "--report", "/dev/full")
+    assert r.returncode == 4, r.stdout + r.stderr
+    assert "--report: cannot write /dev/full: No space left on device" in r.stderr
+    assert "SUCCESS: h seed 0" in r.stdout
+    r = run_cli("schema", "-o", "/dev/full")
+    assert r.returncode == 4 and "-o: cannot write /dev/full: No space left on device" in r.stderr
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)  # written in place, never renamed over
+
+
 @pytest.fixture
 def full_disk(tmp_path):
     """A 64 kB tmpfs (root only): files written there run out of space."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 from ..plugins import base_registry
 from ..schema import task_schema
@@ -36,7 +35,12 @@ def main(args) -> int:
         check_output("-o", args.output)
     text = schema_text(args.task)
     if args.output:
-        Path(args.output).write_text(text, encoding="utf-8")
+        from ..runner import OutputError, write_atomic
+
+        try:
+            write_atomic(args.output, text.encode("utf-8"))  # an editor never reads half a schema
+        except OSError as exc:
+            raise OutputError(f"-o: cannot write {args.output}: {exc.strerror or exc} (the file is unchanged)") from None
         print(f"wrote {args.output}")
     else:
         print(text, end="")
