@@ -26,7 +26,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import numpy as np
 import py_trees
@@ -137,6 +137,16 @@ def _failing_node(exc: BaseException) -> str | None:
     return node
 
 
+def _running_node(frame) -> str | None:
+    """The innermost behaviour on a thread's stack (``frame``: its current frame)."""
+    while frame is not None:
+        obj = frame.f_locals.get("self")
+        if isinstance(obj, py_trees.behaviour.Behaviour):
+            return getattr(obj, "bt_path", obj.name)
+        frame = frame.f_back
+    return None
+
+
 def _objects(plant) -> dict:
     if plant is None:
         return {}
@@ -160,6 +170,7 @@ def run_task(
     observers: list[Observer] | None = None,
     tick_limit_s: float | None = DEFAULT_TICK_LIMIT_S,
     wall_limit_s: float | None = DEFAULT_WALL_LIMIT_S,
+    on_abandon: Callable[[dict], None] | None = None,
 ) -> dict:
     """Run one episode and return its report (see :func:`make_report`); ``report["exit_code"]`` is set.
 
@@ -173,6 +184,10 @@ def run_task(
     SIGTERM end the run within :data:`SIGNAL_GRACE_S` (status INTERRUPTED, exit code 130 or 143).
     A node whose ``setup()`` raises ends the run before its first tick with status ERROR, the node
     and the exception in ``failure``; the observers still see the start and the end.
+
+    Code that swallows the interruption again and again is left running: the watchdog then ends
+    the run itself (the observers' ``on_end``), calls ``on_abandon(report)`` (the command line
+    writes and prints the report there) and exits the process with the report's exit code.
     """
     from .plant.plant import Plant
     from .skills.base import SetupError
@@ -207,10 +222,32 @@ def run_task(
                 guard.acknowledge()
                 _ended(run, exc, in_tick=False, during="in setup()")
                 return _finish(run, observers, guard, start=True)
+            guard.last_words = lambda exc, in_tick: _last_words(run, observers, exc, in_tick, on_abandon)
             return _execute(run, observers, guard)
         finally:
             if plant is not None:
                 plant.close()
+
+
+def _last_words(run: Run, observers: list[Observer], exc: BaseException, in_tick: bool,
+                on_abandon: Callable[[dict], None] | None) -> int:
+    """End ``run`` from the watchdog thread while the main thread is stuck: the report, the
+    observers' ends, ``on_abandon``; return the exit code."""
+    _ended(run, exc, in_tick=in_tick)
+    if run.error_node is None and in_tick:  # the exception was never raised: look at the stuck stack
+        run.error_node = _running_node(sys._current_frames().get(threading.main_thread().ident))
+        if run.limit_message:
+            run.error = f"{run.error_node}: {run.limit_message}" if run.error_node else run.limit_message
+    report = make_report(run, False)
+    _notify(observers, "on_end", run, report)
+    for err in report.pop("observer_errors", []):
+        run.output_errors.append(err)
+    set_output_errors(report, run.output_errors)
+    report["abandoned"] = (f"the code running in tick {run.tick + 1} did not give way to the interruption; "
+                           "the watchdog wrote this report beside it and ended the process")
+    if on_abandon is not None:
+        on_abandon(report)
+    return int(report["exit_code"])
 
 
 def _ended(run: Run, exc: BaseException, *, in_tick: bool, during: str = "") -> None:
@@ -352,8 +389,10 @@ class RunGuard:
     ends the run at once; a second signal ends it at once wherever it is. The runner marks the
     stretches where nothing may be cut (observers writing logs, see :meth:`quiet`): there the
     watchdog waits. Code that swallows the exception again and again (``except BaseException`` in a
-    loop) or native code that never returns cannot be abandoned; :data:`ABANDON_AFTER_S` after the
-    first attempt the process says so on stderr and exits (no report), so a run is always bounded.
+    loop) cannot be abandoned: :data:`ABANDON_AFTER_S` after the first attempt the watchdog writes
+    the report itself (``last_words``) and ends the process, so a run is always bounded. Native code
+    that never returns and holds the GIL stops every Python thread, the watchdog's too: that one
+    only a process boundary ends (``bt eval`` kills such a worker).
 
     Off the main thread (where Python runs no signal handlers) the guard installs nothing and the
     limits are checked at tick boundaries only.
@@ -377,6 +416,12 @@ class RunGuard:
         self._wakeup = (None, None)
         self._old_wakeup = -1
         self._thread: threading.Thread | None = None
+        self._ending = threading.Lock()
+        #: Set when the watchdog gave up on the main thread and writes the report itself.
+        self.abandoning = False
+        #: ``last_words(exc, in_tick) -> exit code``: ends the run from the watchdog thread (the
+        #: report, the observers' ends), for code that cannot be abandoned; set by the runner.
+        self.last_words = None
 
     # -- installation ------------------------------------------------------------------------
     def __enter__(self) -> "RunGuard":
@@ -440,9 +485,14 @@ class RunGuard:
         return _Quiet(self)
 
     def acknowledge(self) -> None:
-        """The run is ending: no more interruptions."""
-        self.interruptible = False
-        self.done = True
+        """The run is ending: no more interruptions. When the watchdog has already given up on
+        the stuck code and is writing the report itself, the main thread waits for the exit."""
+        with self._ending:
+            self.interruptible = False
+            self.done = True
+            if self.abandoning:
+                while True:
+                    time.sleep(60)
 
     # -- signals ---------------------------------------------------------------------------------
     def _on_signal(self, signum, frame) -> None:
@@ -515,14 +565,31 @@ class RunGuard:
                 self._abandon()
 
     def _abandon(self) -> None:
+        """Give up on the main thread: write the report from here (``last_words``), then exit."""
+        with self._ending:
+            if self.done:  # the main thread got out after all
+                return
+            self.abandoning = True
         f = self.fired
         what = f.message if isinstance(f, RunLimitExceeded) else f"interrupted ({f.args[0] if f.args else 'SIGINT'})"
         where = f" in tick {self.tick_no}" if self.tick_started is not None else ""
         sys.stderr.write(f"error: {what}; the code running{where} could not be stopped within "
-                         f"{ABANDON_AFTER_S:g} s (it catches the interruption, or it is stuck in native code): "
-                         f"exiting without a report\n")
+                         f"{ABANDON_AFTER_S:g} s (it catches the interruption again and again): writing the "
+                         f"report from the watchdog and exiting\n")
         sys.stderr.flush()
-        os._exit(EXIT_FAILED if isinstance(f, RunLimitExceeded) else _signal_exit(f.args[0] if f.args else None))
+        code = EXIT_FAILED if isinstance(f, RunLimitExceeded) else _signal_exit(f.args[0] if f.args else None)
+        try:
+            if self.last_words is not None:
+                code = self.last_words(f, self.tick_started is not None)
+        except BaseException as exc:  # noqa: BLE001 - the process ends either way
+            sys.stderr.write(f"error: the report could not be written: {type(exc).__name__}: {exc}\n")
+        finally:
+            for stream in (sys.stdout, sys.stderr):
+                try:
+                    stream.flush()
+                except (OSError, ValueError):
+                    pass
+            os._exit(code)
 
 
 class _Quiet:
@@ -550,7 +617,9 @@ def make_report(run: Run, timed_out: bool) -> dict:
     a wall-clock limit has status TIMEOUT and the failure reason ``TICK_TIME_LIMIT`` (its node: the
     one whose code was running) or ``WALL_TIME_LIMIT``. ``phase`` is ``setup`` for a run that ended
     before its first tick (while the plant started, or in a node's ``setup()``), else ``run``. ``output_errors`` lists the outputs that
-    could not be written completely (exit code 4). ``final_tree`` is the tree with each node's last
+    could not be written completely (exit code 4). ``abandoned`` is set (a sentence) when the code
+    under way would not give way to the interruption and the watchdog wrote the report beside it
+    (see :class:`RunGuard`). ``final_tree`` is the tree with each node's last
     status, feedback and reason, one line per node, as bt-run prints it (``bt show REPORT.json``)."""
     task, plant, ctx = run.task, run.plant, run.ctx
     criteria = []

@@ -4,6 +4,7 @@
 busy Python loop, ``how: sleep`` one long ``time.sleep``); with ``seeds`` only in episodes of those
 seeds (the plant's seed), SUCCESS at once in the others. ``setup_raises``: its ``setup()``
 raises ``RuntimeError``. ``init_raises``: its ``initialise()`` raises ``ValueError``.
+``stubborn``: its ``update()`` sleeps for good and swallows every exception, interruptions too.
 """
 
 from __future__ import annotations
@@ -80,7 +81,25 @@ class InitRaises(Skill):
         return Status.SUCCESS
 
 
+class StubbornSpec(NodeSpec):
+    """A node that never gives way."""
+
+
+class Stubborn(Skill):
+    """Sleeps in ``update()`` forever, catching ``BaseException`` (KeyboardInterrupt included)."""
+
+    needs_plant = False
+
+    def poll(self) -> Status:
+        while True:
+            try:
+                time.sleep(1e9)
+            except BaseException:  # noqa: BLE001 - the misbehaviour under test
+                pass
+
+
 def register(registry):
     registry.register("hang", HangSpec, Hang)
     registry.register("setup_raises", SetupRaisesSpec, SetupRaises)
     registry.register("init_raises", InitRaisesSpec, InitRaises)
+    registry.register("stubborn", StubbornSpec, Stubborn)

@@ -85,6 +85,19 @@ def test_a_tick_that_never_returns_is_abandoned(tmp_path, write_task, how):
     assert "TICK_TIME_LIMIT" in read_recording(rrd).texts("log/events")[-1][2]
 
 
+def test_code_that_swallows_the_interruption_still_ends_with_a_report(tmp_path, write_task):
+    task = _task(write_task, "  sequence:\n    - success: {}\n    - stubborn: {}\n")
+    rrd, rep = tmp_path / "s.rrd", tmp_path / "s.json"
+    r = run_cli("run", str(task), "--tick-limit-s", "1", "--rerun", str(rrd), "--report", str(rep))
+    assert r.returncode == 1, r.stdout + r.stderr
+    report = json.loads(rep.read_text())
+    assert report["status"] == "TIMEOUT" and report["failure"]["reason"] == "TICK_TIME_LIMIT"
+    assert report["failure"]["node"] == "tree.sequence[1].stubborn"
+    assert report["abandoned"].startswith("the code running in tick 1 did not give way")
+    assert "writing the report from the watchdog" in r.stderr
+    assert check_for_rrd_footer(rrd)
+
+
 def test_the_episode_wall_time_limit(tmp_path, write_task):
     task = _task(write_task, HANG.format(how="spin"))
     rep = tmp_path / "h.json"

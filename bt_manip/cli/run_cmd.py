@@ -111,7 +111,13 @@ def _run(args, spec, log_path, real_stdout, started: list) -> int:
     final = FinalTree()
     observers.append(final)
     report = run_task(spec, seed=args.seed, scene=args.scene, gui=args.gui, observers=observers,
-                      tick_limit_s=args.tick_limit_s or None, wall_limit_s=args.wall_limit_s or None)
+                      tick_limit_s=args.tick_limit_s or None, wall_limit_s=args.wall_limit_s or None,
+                      on_abandon=lambda rep: _conclude(rep, args, final, real_stdout))
+    return _conclude(report, args, final, real_stdout)
+
+
+def _conclude(report: dict, args, final: "FinalTree", real_stdout) -> int:
+    """Write the report, print the final tree and the result; return the exit code."""
     report_error = None
     if args.report:
         try:
@@ -237,6 +243,8 @@ def _print_result(report: dict, args, report_written: bool = True) -> None:
         print(f"ROS 2 topics: {report['mcap']}  (inspect with: ros2 bag info {report['mcap']}, or open in Foxglove)")
     if report.get("interrupted"):
         print(f"interrupted by {report['interrupted']}: the report and logs hold the run up to here")
+    if report.get("abandoned"):
+        print(f"abandoned: {report['abandoned']}")
     errors = report.get("output_errors") or []
     for err in errors:
         print(f"error: output incomplete: {err}", file=sys.stderr)
