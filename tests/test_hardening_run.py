@@ -300,20 +300,48 @@ def test_a_report_to_a_full_device_is_exit_4_and_the_device_stays(write_task):
     assert stat.S_ISCHR(os.stat("/dev/full").st_mode)  # written in place, never renamed over
 
 
-@pytest.fixture
-def full_disk(tmp_path):
-    """A 64 kB tmpfs (root only): files written there run out of space."""
-    mnt = tmp_path / "tiny"
+def _tmpfs(tmp_path: Path, size: str):
+    mnt = tmp_path / f"tiny-{size}"
     mnt.mkdir()
     if os.geteuid() != 0:
         pytest.skip("mounting a tmpfs needs root")
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(mnt)], capture_output=True)
     if r.returncode != 0:
         pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode().strip()}")
     try:
         yield mnt
     finally:
         subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 64 kB tmpfs (root only): files written there run out of space."""
+    yield from _tmpfs(tmp_path, "64k")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 160 kB tmpfs (root only): room for a few MCAP chunks."""
+    yield from _tmpfs(tmp_path, "160k")
+
+
+def test_an_mcap_bag_on_a_full_disk_is_exit_4_and_readable_up_to_its_last_chunk(small_disk, tmp_path, write_task):
+    from mcap.reader import NonSeekingReader
+    from mcap.exceptions import EndOfFile
+
+    task = _task(write_task, "  running: {}\n", scene=True, extra="max_sim_time_s: 12\n")
+    bag = small_disk / "w.mcap"
+    r = run_cli("run", str(task), "--no-log", "--mcap", str(bag))
+    assert r.returncode == 4, r.stdout + r.stderr
+    assert f"error: output incomplete: MCAP {bag}: incomplete (No space left on device)" in r.stderr
+    times = []
+    with open(bag, "rb") as f, pytest.raises(EndOfFile):  # no summary or footer: streamed to its end
+        for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+            if channel.topic == "/arm/current_pose":
+                times.append(message.log_time)
+    assert len(times) > 100 and times == sorted(times)
+    assert times[-1] < 12e9  # the bag stops where the disk filled up
 
 
 def test_a_recording_on_a_full_disk_is_exit_4_and_readable(full_disk, tmp_path, write_task):

@@ -19,6 +19,10 @@ are sim time (nanoseconds from the start of the episode). The schemas are the RO
 later) message definitions with their dependent types (``std_msgs/Header``,
 ``builtin_interfaces/Time``, ...) appended the way ``ros2 bag`` stores them, so ``ros2 bag info``,
 ``ros2 bag play`` and Foxglove read the file. Messages are written through ``mcap-ros2-support``.
+When the file cannot be written (a full disk) the bag stops there, the run goes on,
+the partial record at the end is cut off (:func:`truncate_mcap`) and the report's
+``observer_errors`` says so (exit 4): with no summary, a reader streams it up to its last complete
+chunk (``NonSeekingReader(f).iter_messages(log_time_order=False)``).
 """
 
 from __future__ import annotations
@@ -76,6 +80,33 @@ def _pose(stamp: dict, pos, orn) -> dict:
             "pose": {"position": {"x": float(pos[0]), "y": float(pos[1]), "z": float(pos[2])},
                      "orientation": {"x": float(orn[0]), "y": float(orn[1]), "z": float(orn[2]),
                                      "w": float(orn[3])}}}
+
+
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def truncate_mcap(path: str | Path) -> int:
+    """Cut a partial record (and anything after it) off the end of an MCAP file, so that a reader
+    scanning it reads every complete record (chunk) before; return the bytes kept."""
+    import os
+    import struct
+
+    size = os.path.getsize(path)
+    with open(path, "rb") as f:
+        if f.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+            good = 0
+        else:
+            good = off = len(_MCAP_MAGIC)
+            while off + 9 <= size:
+                f.seek(off)
+                opcode, n = struct.unpack("<BQ", f.read(9))
+                if opcode == 0 or off + 9 + n > size:  # opcode 0 is not a record: zeros of a failed write
+                    break
+                off += 9 + n
+                good = off
+    if good < size:
+        os.truncate(path, good)
+    return good
 
 
 class McapRecorder:
@@ -136,9 +167,13 @@ class McapRecorder:
             self.writer = None
             report["mcap"] = str(self.path)
             if self.error is not None:
+                try:
+                    kept = f"{truncate_mcap(self.path)} bytes of complete records kept"
+                except OSError:
+                    kept = "unreadable"
                 report.setdefault("observer_errors", []).append(
                     f"MCAP {self.path}: incomplete ({self.error}) after {self.samples} control steps; "
-                    "it has no summary (a reader must scan it) and may end inside a chunk")
+                    f"{kept}, no summary (a reader must scan it)")
 
     # -- per control step ----------------------------------------------------------------------
     def _hook(self, plant) -> None:
