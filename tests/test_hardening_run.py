@@ -266,6 +266,21 @@ def test_a_second_run_on_the_same_recording_is_refused(tmp_path, write_task):
     assert len(read_trace(trace)) == 3
 
 
+def test_a_second_eval_on_the_same_record_dir_is_refused(tmp_path, write_task):
+    from bt_manip.log.outputs import lock_output, release_outputs
+
+    task = _task(write_task, "  success: {}\n")
+    rec = tmp_path / "rec"
+    lock_output("--record-dir", rec, directory=True)  # as a running bt eval holds it
+    try:
+        r = run_cli("eval", str(task), "-n", "1", "--record", "all", "--record-dir", str(rec))
+    finally:
+        release_outputs()
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"error: --record-dir: {rec} is being written by another run" in r.stderr
+    assert list(rec.iterdir()) == []
+
+
 def test_reports_are_replaced_whole(tmp_path, write_task):
     task = _task(write_task, "  success: {}\n")
     rep = tmp_path / "r.json"
