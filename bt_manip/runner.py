@@ -243,7 +243,8 @@ def _last_words(run: Run, observers: list[Observer], exc: BaseException, in_tick
     for err in report.pop("observer_errors", []):
         run.output_errors.append(err)
     set_output_errors(report, run.output_errors)
-    report["abandoned"] = (f"the code running in tick {run.tick + 1} did not give way to the interruption; "
+    where = f"in tick {run.tick + 1}" if in_tick else f"after tick {run.tick} (a physics step)"
+    report["abandoned"] = (f"the code running {where} did not give way to the interruption; "
                            "the watchdog wrote this report beside it and ended the process")
     if on_abandon is not None:
         on_abandon(report)
