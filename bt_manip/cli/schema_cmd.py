@@ -4,7 +4,6 @@ registry and the subtrees of the files given) or of scene files."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 from ..plugins import base_registry
 from ..schema import task_schema
@@ -80,7 +79,12 @@ def main(args) -> int:
         check_output("-o", args.output)
     text = scene_schema_text() if args.scene else schema_text(args.task, trust_plugins=args.trust_plugins)
     if args.output:
-        Path(args.output).write_text(text, encoding="utf-8")
+        from ..runner import OutputError, write_atomic
+
+        try:
+            write_atomic(args.output, text.encode("utf-8"))  # an editor never reads half a schema
+        except OSError as exc:
+            raise OutputError(f"-o: cannot write {args.output}: {exc.strerror or exc} (the file is unchanged)") from None
         print(f"wrote {args.output}")
     else:
         print(text, end="")

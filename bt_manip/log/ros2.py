@@ -19,6 +19,10 @@ are sim time (nanoseconds from the start of the episode). The schemas are the RO
 later) message definitions with their dependent types (``std_msgs/Header``,
 ``builtin_interfaces/Time``, ...) appended the way ``ros2 bag`` stores them, so ``ros2 bag info``,
 ``ros2 bag play`` and Foxglove read the file. Messages are written through ``mcap-ros2-support``.
+When the file cannot be written (a full disk) the bag stops there, the run goes on,
+the partial record at the end is cut off (:func:`truncate_mcap`) and the report's
+``observer_errors`` says so (exit 4): with no summary, a reader streams it up to its last complete
+chunk (``NonSeekingReader(f).iter_messages(log_time_order=False)``).
 """
 
 from __future__ import annotations
@@ -78,6 +82,33 @@ def _pose(stamp: dict, pos, orn) -> dict:
                                      "w": float(orn[3])}}}
 
 
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def truncate_mcap(path: str | Path) -> int:
+    """Cut a partial record (and anything after it) off the end of an MCAP file, so that a reader
+    scanning it reads every complete record (chunk) before; return the bytes kept."""
+    import os
+    import struct
+
+    size = os.path.getsize(path)
+    with open(path, "rb") as f:
+        if f.read(len(_MCAP_MAGIC)) != _MCAP_MAGIC:
+            good = 0
+        else:
+            good = off = len(_MCAP_MAGIC)
+            while off + 9 <= size:
+                f.seek(off)
+                opcode, n = struct.unpack("<BQ", f.read(9))
+                if opcode == 0 or off + 9 + n > size:  # opcode 0 is not a record: zeros of a failed write
+                    break
+                off += 9 + n
+                good = off
+    if good < size:
+        os.truncate(path, good)
+    return good
+
+
 class McapRecorder:
     """Runner observer writing the arm's ROS 2 topics to ``path`` at the control rate."""
 
@@ -87,6 +118,8 @@ class McapRecorder:
         self.writer: Writer | None = None
         self.samples = 0
         self._target_cache: tuple[int, tuple] | None = None
+        #: Why the bag could not be written (then it is incomplete), or None.
+        self.error: str | None = None
 
     # -- observer protocol -------------------------------------------------------------------
     def on_start(self, run) -> None:
@@ -125,17 +158,32 @@ class McapRecorder:
             if self._hook in self.plant.step_hooks:
                 self.plant.step_hooks.remove(self._hook)
         finally:
-            self.writer.finish()
-            self._file.close()
+            try:
+                if self.error is None:
+                    self.writer.finish()
+                self._file.close()
+            except OSError as exc:
+                self.error = self.error or (exc.strerror or str(exc))
             self.writer = None
             report["mcap"] = str(self.path)
+            if self.error is not None:
+                try:
+                    kept = f"{truncate_mcap(self.path)} bytes of complete records kept"
+                except OSError:
+                    kept = "unreadable"
+                report.setdefault("observer_errors", []).append(
+                    f"MCAP {self.path}: incomplete ({self.error}) after {self.samples} control steps; "
+                    f"{kept}, no summary (a reader must scan it)")
 
     # -- per control step ----------------------------------------------------------------------
     def _hook(self, plant) -> None:
         self._steps += 1
-        if self._steps % self.period_steps == 0:
+        if self._steps % self.period_steps == 0 and self.error is None:
             with deferred_signals():  # never half a record
-                self.write(plant)
+                try:
+                    self.write(plant)
+                except OSError as exc:  # a full disk: the bag stops here, the run goes on
+                    self.error = exc.strerror or str(exc)
 
     def _target(self, arm):
         m = arm.motion
