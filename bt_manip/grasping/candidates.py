@@ -10,6 +10,7 @@ fingers, and the two contacts (point and inward surface normal) that :mod:`quali
   side grasps across each horizontal side when the box is tall enough for the palm to clear the table.
 * mug: the handle, top-down, closing across it (the mug's body is wider than the stroke, so its
   candidates are dropped by the stroke check).
+* points (no shape model) and sphere: sampled on the point cloud, see :mod:`.cloud`.
 """
 
 from __future__ import annotations
@@ -175,5 +176,11 @@ GENERATORS = {"cylinder": cylinder_candidates, "box": box_candidates, "mug": mug
 
 
 def candidates(est: ObjectEstimate, depth_m: float, base_xy) -> list[Candidate]:
+    """Candidates for the estimate's shape model; sampled on its cloud (:mod:`.cloud`) for a
+    model-free estimate (``points``) and a ball (``sphere``)."""
+    if est.shape in ("points", "sphere") and "bound" in est.features:
+        from .cloud import cloud_candidates
+
+        return cloud_candidates(est, depth_m, np.asarray(base_xy, dtype=float))
     gen = GENERATORS.get(est.shape)
     return gen(est, depth_m, np.asarray(base_xy, dtype=float)) if gen else []

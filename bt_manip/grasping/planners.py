@@ -58,6 +58,8 @@ def estimated_mass(est: ObjectEstimate, p: PlanParams) -> float:
     s = est.size_m
     if est.shape in ("cylinder", "mug"):
         vol = math.pi * s["radius_m"] ** 2 * s["height_m"]
+    elif est.shape == "sphere":
+        vol = 4.0 / 3.0 * math.pi * s["radius_m"] ** 3
     else:
         vol = s["x_m"] * s["y_m"] * s["z_m"]
     return p.density_kg_m3 * vol
@@ -68,7 +70,7 @@ def footprint_radius(est: ObjectEstimate) -> float:
     s = est.size_m
     if est.shape == "mug":
         return float(max(s["radius_m"], est.features.get("handle_reach_m", s["radius_m"])))
-    if est.shape == "cylinder":
+    if est.shape in ("cylinder", "sphere"):
         return float(s["radius_m"])
     return float(0.5 * math.hypot(s["x_m"], s["y_m"]))
 
@@ -77,8 +79,20 @@ def _opening(c: Candidate, p: PlanParams) -> float:
     return min(STROKE_M, c.width_m + 2 * p.clearance_m)
 
 
-def fits(c: Candidate, p: PlanParams) -> bool:
-    return c.width_m > 0.003 and c.width_m + 2 * p.clearance_m <= STROKE_M + 1e-9
+#: Least free gap (m) on each side of the object, beyond its position uncertainty, when the
+#: opening is less than the width plus both clearances (an object near the stroke).
+MIN_GAP_M = 0.001
+
+
+def fits(c: Candidate, p: PlanParams, uncertainty_m: float = 0.0) -> bool:
+    """The object fits between the open fingers: with ``clearance_m`` on each side, or, near the
+    stroke, with at least the position uncertainty and MIN_GAP_M on each side (the fingers are
+    then checked against the object's points where the estimate has them)."""
+    if c.width_m <= 0.003:
+        return False
+    if c.width_m + 2 * p.clearance_m <= STROKE_M + 1e-9:
+        return True
+    return c.width_m + 2 * min(p.clearance_m, uncertainty_m + MIN_GAP_M) <= STROKE_M + 1e-9
 
 
 def clears_support(c: Candidate, est: ObjectEstimate, p: PlanParams) -> bool:
@@ -90,7 +104,7 @@ def clears_support(c: Candidate, est: ObjectEstimate, p: PlanParams) -> bool:
 
 def admissible(c: Candidate, est: ObjectEstimate, p: PlanParams, stats: dict) -> bool:
     """Fits the stroke and keeps the fingertips out of the support; counts a refusal in ``stats``."""
-    if not fits(c, p):
+    if not fits(c, p, est.uncertainty_m):
         stats["too_wide"] += 1
         return False
     if not clears_support(c, est, p):
@@ -107,6 +121,22 @@ def collides(c: Candidate, p: PlanParams, obstacles: np.ndarray) -> int:
     n = 0
     for u in (0.0, 0.33, 0.66, 1.0):
         n += gripper.points_inside(obstacles, c.pos - u * p.standoff_m * c.approach, c.orn, open_w, 0.004)
+    return n
+
+
+#: Margin (m) by which the hand must clear the target's own bound (see :func:`hits_own_bound`).
+OWN_MARGIN_M = 0.001
+
+
+def hits_own_bound(c: Candidate, p: PlanParams, bound: np.ndarray) -> int:
+    """Points of the target's conservative bound inside the open hand at the grasp or on the
+    straight line in (only estimates sampled on a cloud carry a bound)."""
+    if len(bound) == 0:
+        return 0
+    open_w = _opening(c, p)
+    n = 0
+    for u in (0.0, 0.33, 0.66, 1.0):
+        n += gripper.points_inside(bound, c.pos - u * p.standoff_m * c.approach, c.orn, open_w, OWN_MARGIN_M)
     return n
 
 
@@ -157,6 +187,9 @@ def plan_force_closure(est: ObjectEstimate, p: PlanParams, base_xy, obstacles: n
                        reach: Callable | None) -> tuple[list[Grasp], dict]:
     cands = candidates(est, p.depth_m, base_xy)
     stats = {"candidates": len(cands), "too_wide": 0, "into_support": 0, "collide": 0, "not_closure": 0}
+    own = np.asarray(est.features.get("bound", np.zeros((0, 3))), dtype=float)
+    if len(own):
+        stats["hits_object"] = 0
     m = estimated_mass(est, p)
     com = np.array(est.position_m)
     rho = max(est.size_m.get("radius_m", 0.0), 0.5 * max(est.size_m.get("x_m", 0), est.size_m.get("y_m", 0)),
@@ -168,6 +201,9 @@ def plan_force_closure(est: ObjectEstimate, p: PlanParams, base_xy, obstacles: n
             continue
         if collides(c, p, obstacles):
             stats["collide"] += 1
+            continue
+        if len(own) and hits_own_bound(c, p, own):
+            stats["hits_object"] += 1
             continue
         # The quality (a convex hull in wrench space: the planner's main cost) is computed once per
         # contact configuration; candidates that differ only in the hand's flip or by a turn about

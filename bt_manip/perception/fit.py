@@ -31,21 +31,39 @@ class Fit:
     yaw_std_rad: float = 0.0
     n_points: int = 0
     features: dict = field(default_factory=dict)
+    #: Share of the points within 3 scales of the fitted surface: a model that leaves many points
+    #: unexplained does not describe the object (see ``detector.MIN_EXPLAINED``).
+    explained: float = 1.0
 
 
-def _cov_std(res, n_params: int, scale_m: float) -> np.ndarray:
-    """Per-parameter std from the least-squares Jacobian (Gauss-Newton covariance of the inliers).
+def _cov_std(res, n_params: int, scale_m: float, prior_std: np.ndarray) -> np.ndarray:
+    """Per-parameter std from the least-squares Jacobian (Gauss-Newton covariance of the inliers),
+    regularised by a prior of ``prior_std`` per parameter.
 
-    A direction the points do not constrain (a box side hidden from the camera) shows up as a
-    large std, capped at 1 (m or rad).
+    The information of the points (``J^T J / s^2``) plus that of the prior (``1 / prior_std^2``) is
+    always positive definite, so the covariance never goes singular: a direction the points do not
+    constrain (a box side hidden from the camera) gets the prior's spread, which is the points'
+    own extent, never more.
     """
     inl = np.abs(res.fun) < 3 * scale_m
     J = res.jac[inl] if inl.sum() > n_params else res.jac
     f = res.fun[inl] if inl.sum() > n_params else res.fun
     dof = max(1, J.shape[0] - n_params)
-    s2 = float(np.sum(f ** 2) / dof)
-    cov = np.linalg.pinv(J.T @ J) * s2
-    return np.minimum(np.sqrt(np.clip(np.diag(cov), 0, None)), 1.0)
+    # The noise floor (scale_m / 10) keeps a perfect fit (zero residual) from claiming zero spread.
+    s2 = max(float(np.sum(f ** 2) / dof), (0.1 * scale_m) ** 2)
+    info = J.T @ J / s2 + np.diag(1.0 / np.asarray(prior_std, dtype=float) ** 2)
+    cov = np.linalg.inv(info)
+    return np.sqrt(np.clip(np.diag(cov), 0, None))
+
+
+def explained_share(res, scale_m: float, n_points: int) -> float:
+    """Share of the first ``n_points`` residuals within 3 ``scale_m`` of the fitted surface."""
+    return float(np.mean(np.abs(res.fun[:n_points]) < 3 * scale_m)) if n_points else 0.0
+
+
+def _spread(pts: np.ndarray) -> float:
+    """Horizontal extent of the points (m), at least 1 cm: the prior spread of a position."""
+    return max(0.01, float(np.max(np.ptp(pts[:, :2], axis=0))))
 
 
 # -- cylinder ----------------------------------------------------------------------------------
@@ -67,13 +85,15 @@ def fit_cylinder(pts: np.ndarray, support_z: float, scale_m: float = 0.0015) -> 
     res = least_squares(cylinder_sdf, theta0, args=(pts,), loss="soft_l1", f_scale=scale_m,
                         bounds=([-np.inf, -np.inf, 0.003, support_z + 0.005], [np.inf, np.inf, 0.5, np.inf]))
     cx, cy, r, top = res.x
-    std = _cov_std(res, 4, scale_m)
+    sp = _spread(pts)
+    std = _cov_std(res, 4, scale_m, np.array([sp, sp, sp, max(0.01, float(np.ptp(pts[:, 2])))]))
     inl = np.abs(res.fun) < 3 * scale_m
     rms = float(np.sqrt(np.mean(res.fun[inl] ** 2))) if inl.any() else float("nan")
     h = float(top - support_z)
     return Fit("cylinder", np.array([cx, cy, support_z + h / 2]), 0.0,
                {"radius_m": float(r), "height_m": h}, rms, float(math.hypot(std[0], std[1])),
-               0.0, len(pts), {"radius_std_m": float(std[2]), "top_std_m": float(std[3])})
+               0.0, len(pts), {"radius_std_m": float(std[2]), "top_std_m": float(std[3])},
+               explained_share(res, scale_m, len(pts)))
 
 
 # -- box ---------------------------------------------------------------------------------------
@@ -116,6 +136,25 @@ def box_sdf(theta: np.ndarray, pts: np.ndarray, support_z: float) -> np.ndarray:
     return np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(1), 0)
 
 
+def rect_sdf(theta: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Signed distance of 2-D points to the outline of the box's footprint (theta as box_sdf's)."""
+    cx, cy, yaw, hx, hy = theta[:5]
+    c, s = math.cos(yaw), math.sin(yaw)
+    dx, dy = xy[:, 0] - cx, xy[:, 1] - cy
+    q = np.stack([np.abs(c * dx + s * dy) - hx, np.abs(-s * dx + c * dy) - hy], 1)
+    return np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(1), 0)
+
+
+def outline_points(xy: np.ndarray, edge_m: float) -> np.ndarray:
+    """The points of a 2-D set within ``edge_m`` of its convex hull's boundary."""
+    try:
+        eq = ConvexHull(xy).equations  # a.x + b <= 0 inside
+    except (QhullError, ValueError):
+        return xy[:0]
+    depth = np.min(-(xy @ eq[:, :2].T + eq[:, 2]), axis=1)
+    return xy[depth < edge_m]
+
+
 def wrap_quarter(yaw: float, hx: float, hy: float) -> tuple[float, float, float]:
     """A box's yaw is defined up to a quarter turn (x and y swapped): map it to [-pi/4, pi/4)."""
     k = math.floor((yaw + math.pi / 4) / (math.pi / 2))
@@ -123,25 +162,75 @@ def wrap_quarter(yaw: float, hx: float, hy: float) -> tuple[float, float, float]
     return (w, hy, hx) if k % 2 else (w, hx, hy)
 
 
-def fit_box(pts: np.ndarray, support_z: float, scale_m: float = 0.0015) -> Fit:
-    """Oriented box resting on ``support_z``: centre, yaw, extents."""
+def long_side_yaw(yaw: float, hx: float, hy: float) -> tuple[float, float, float]:
+    """The box frame whose x axis is the long side, its yaw in [-pi/2, pi/2): unique modulo pi
+    (a box is symmetric under a half turn) except for a square footprint."""
+    if hy > hx:
+        yaw, hx, hy = yaw + math.pi / 2, hy, hx
+    w = (yaw + math.pi / 2) % math.pi - math.pi / 2
+    return w, hx, hy
+
+
+def fit_box(pts: np.ndarray, support_z: float, scale_m: float = 0.0015, edge_m: float = 0.002) -> Fit:
+    """Oriented box resting on ``support_z``: centre, yaw, extents; x is the long side.
+
+    The visible faces alone leave a hidden side free (the far side of a box seen on one face moves
+    with its width: a direction of zero information). The top face is seen whole from above, so
+    its outline (the top points within ``edge_m``, about a pixel, of their hull) also lies on the
+    box's footprint rectangle: those residuals pin every side.
+    """
     top0 = float(np.percentile(pts[:, 2], 98))
     top_pts = pts[pts[:, 2] > top0 - 0.006]
     base = top_pts if len(top_pts) >= 10 else pts
     c0, yaw0, half0 = min_area_rect(base[:, :2])
+    rim = outline_points(base[:, :2], edge_m) if len(top_pts) >= 10 else pts[:0, :2]
     theta0 = np.array([c0[0], c0[1], yaw0, max(half0[0], 0.004), max(half0[1], 0.004), top0])
-    res = least_squares(box_sdf, theta0, args=(pts, support_z), loss="soft_l1", f_scale=scale_m,
+
+    def resid(theta):
+        return np.concatenate([box_sdf(theta, pts, support_z), rect_sdf(theta, rim)])
+
+    res = least_squares(resid, theta0, loss="soft_l1", f_scale=scale_m,
                         bounds=([-np.inf, -np.inf, -np.inf, 0.002, 0.002, support_z + 0.005],
                                 [np.inf, np.inf, np.inf, 0.5, 0.5, np.inf]))
     cx, cy, yaw, hx, hy, top = res.x
-    std = _cov_std(res, 6, scale_m)
-    w, hx, hy = wrap_quarter(yaw, hx, hy)
-    inl = np.abs(res.fun) < 3 * scale_m
-    rms = float(np.sqrt(np.mean(res.fun[inl] ** 2))) if inl.any() else float("nan")
+    sp = _spread(pts)
+    std = _cov_std(res, 6, scale_m, np.array([sp, sp, math.pi / 4, sp, sp, max(0.01, float(np.ptp(pts[:, 2])))]))
+    w, hx, hy = long_side_yaw(yaw, hx, hy)
+    inl = np.abs(res.fun[:len(pts)]) < 3 * scale_m
+    rms = float(np.sqrt(np.mean(res.fun[:len(pts)][inl] ** 2))) if inl.any() else float("nan")
     h = float(top - support_z)
     return Fit("box", np.array([cx, cy, support_z + h / 2]), float(w),
                {"x_m": float(2 * hx), "y_m": float(2 * hy), "z_m": h}, rms,
-               float(math.hypot(std[0], std[1])), float(std[2]), len(pts))
+               float(math.hypot(std[0], std[1])), float(std[2]), len(pts), {"outline_points": int(len(rim))},
+               explained_share(res, scale_m, len(pts)))
+
+
+# -- sphere ------------------------------------------------------------------------------------
+def fit_sphere(pts: np.ndarray, support_z: float, scale_m: float = 0.0015) -> Fit:
+    """A ball resting on ``support_z``: centre (x, y) and radius; its centre is one radius up.
+
+    ``size_m`` gives the radius and height, and the bounding box (x_m, y_m, z_m) for code that
+    treats every estimate as a box.
+    """
+    c0 = np.median(pts[:, :2], axis=0)
+    r0 = max(0.005, 0.5 * float(np.percentile(pts[:, 2], 99) - support_z))
+
+    def resid(theta):
+        cx, cy, r = theta
+        return np.linalg.norm(pts - np.array([cx, cy, support_z + r]), axis=1) - r
+
+    res = least_squares(resid, np.array([c0[0], c0[1], r0]), loss="soft_l1", f_scale=scale_m,
+                        bounds=([-np.inf, -np.inf, 0.003], [np.inf, np.inf, 0.3]))
+    cx, cy, r = res.x
+    sp = _spread(pts)
+    std = _cov_std(res, 3, scale_m, np.array([sp, sp, sp]))
+    inl = np.abs(res.fun) < 3 * scale_m
+    rms = float(np.sqrt(np.mean(res.fun[inl] ** 2))) if inl.any() else float("nan")
+    r = float(r)
+    return Fit("sphere", np.array([cx, cy, support_z + r]), 0.0,
+               {"radius_m": r, "height_m": 2 * r, "x_m": 2 * r, "y_m": 2 * r, "z_m": 2 * r}, rms,
+               float(math.hypot(std[0], std[1])), 0.0, len(pts), {"radius_std_m": float(std[2])},
+               explained_share(res, scale_m, len(pts)))
 
 
 # -- mug ---------------------------------------------------------------------------------------

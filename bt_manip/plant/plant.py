@@ -25,7 +25,7 @@ from .camera import Camera, Frame
 from .geometry import quat_from_yaw, quat_to_matrix
 from .panda import FINGER_JOINTS, HAND_LINK, Panda
 from ..errors import TaskError
-from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
+from .scene import BoxObject, CylinderObject, LoadedScene, MeshObject, SphereObject, UrdfObject
 
 
 #: Gap (m) up to which a fresh closest-point query counts a finger as touching a body.
@@ -207,7 +207,8 @@ class Plant:
         self.last_frame: Frame | None = None
         #: Called with every new frame (for recordings).
         self.frame_hooks: list[Callable[[Frame], None]] = []
-        self.settle(0.3)
+        #: How the objects came to rest before the first frame (see :meth:`settle_until_still`).
+        self.settle_report = self.settle_until_still()
         self.wrist.set_tare()
         for o in self.objects.values():
             pos, orn = self.true_pose(o.name)
@@ -303,16 +304,43 @@ class Plant:
                 col = p.createCollisionShape(p.GEOM_CYLINDER, radius=o.radius_m, height=o.height_m, physicsClientId=c)
                 vis = p.createVisualShape(p.GEOM_CYLINDER, radius=o.radius_m, length=o.height_m,
                                           rgbaColor=o.color_rgba, physicsClientId=c)
-                body = p.createMultiBody(mass, col, vis, [x, y, z0 + o.height_m / 2], orn, physicsClientId=c)
+                if o.orientation == "lying":  # the axis (local z) turned onto the yaw direction
+                    orn = np.array(p.getQuaternionFromEuler([0.0, math.pi / 2, yaw]))
+                    zc = z0 + o.radius_m
+                else:
+                    zc = z0 + o.height_m / 2
+                body = p.createMultiBody(mass, col, vis, [x, y, zc], orn, physicsClientId=c)
             elif isinstance(o, BoxObject):
                 mass = self._sample(o.mass_kg)
                 half = [s / 2 for s in o.size_m]
                 col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
                 vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=o.color_rgba, physicsClientId=c)
                 body = p.createMultiBody(mass, col, vis, [x, y, z0 + half[2]], orn, physicsClientId=c)
+            elif isinstance(o, SphereObject):
+                mass = self._sample(o.mass_kg)
+                col = p.createCollisionShape(p.GEOM_SPHERE, radius=o.radius_m, physicsClientId=c)
+                vis = p.createVisualShape(p.GEOM_SPHERE, radius=o.radius_m, rgbaColor=o.color_rgba, physicsClientId=c)
+                body = p.createMultiBody(mass, col, vis, [x, y, z0 + o.radius_m], orn, physicsClientId=c)
+                p.changeDynamics(body, -1, rollingFriction=o.rolling_friction, spinningFriction=o.rolling_friction,
+                                 physicsClientId=c)
+            elif isinstance(o, MeshObject):
+                mass = self._sample(o.mass_kg)
+                scale = list(o.scale) if isinstance(o.scale, tuple) else [o.scale] * 3
+                path = self.scene.resolve(o.mesh)
+                if not path.startswith("/"):
+                    path = str(pybullet_data.getDataPath() + "/" + path)
+                col = p.createCollisionShape(p.GEOM_MESH, fileName=path, meshScale=scale, physicsClientId=c)
+                vis = p.createVisualShape(p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=o.color_rgba,
+                                          physicsClientId=c)
+                orn = self._rpy(o, yaw)
+                body = p.createMultiBody(mass, col, vis, [x, y, z0 + 0.5], orn, physicsClientId=c)
+                self._rest_on_table(body, always=True)
             elif isinstance(o, UrdfObject):
+                orn = self._rpy(o, yaw)
                 body = p.loadURDF(self.scene.resolve(o.urdf), [x, y, z0 + o.z_offset_m], orn,
                                   useFixedBase=o.fixed, globalScaling=o.scale, physicsClientId=c)
+                if not o.fixed:
+                    self._rest_on_table(body, always=False)
                 if o.mass_kg is not None:
                     p.changeDynamics(body, -1, mass=self._sample(o.mass_kg), physicsClientId=c)
                 mass = p.getDynamicsInfo(body, -1, physicsClientId=c)[0]
@@ -321,6 +349,27 @@ class Plant:
             p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
             self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4), o.kind)
         return None
+
+    def _rpy(self, o, yaw: float) -> np.ndarray:
+        """Orientation of an object turned by its roll, then pitch (world x, y), then yaw."""
+        roll, pitch = self._sample(o.roll_rad), self._sample(o.pitch_rad)
+        if roll == 0.0 and pitch == 0.0:
+            return quat_from_yaw(yaw)
+        return np.array(p.getQuaternionFromEuler([roll, pitch, yaw]))
+
+    #: Gap (m) left under an object put down by :meth:`_rest_on_table`.
+    DROP_GAP_M = 0.001
+
+    def _rest_on_table(self, body: int, always: bool) -> None:
+        """Move ``body`` vertically so its lowest point is just above the table top: always (a mesh,
+        whose origin may be anywhere), or only when it starts inside the table (a turned URDF)."""
+        c = self.client
+        links = range(-1, p.getNumJoints(body, physicsClientId=c))
+        low = min(p.getAABB(body, j, physicsClientId=c)[0][2] for j in links) + 0.001  # AABB margin
+        target = self.table_top_z + self.DROP_GAP_M
+        if always or low < self.table_top_z - 0.001:
+            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+            p.resetBasePositionAndOrientation(body, [pos[0], pos[1], pos[2] + target - low], orn, physicsClientId=c)
 
     # -- stepping --------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -332,6 +381,44 @@ class Plant:
             self.wrist.update()
             for hook in self.step_hooks:
                 hook(self)
+
+    #: Settling before the first frame: at least MIN, then until every free object has moved slower
+    #: than STILL_MPS and STILL_RAD_S for STILL_FOR_S, at most MAX seconds.
+    SETTLE_MIN_S = 0.3
+    SETTLE_MAX_S = 4.0
+    STILL_MPS = 0.005
+    STILL_RAD_S = 0.05
+    STILL_FOR_S = 0.1
+
+    def moving_objects(self) -> list[tuple[str, float, float]]:
+        """(name, speed m/s, turn rate rad/s) of the objects not at rest now."""
+        out = []
+        for o in self.objects.values():
+            v, w = p.getBaseVelocity(o.body, physicsClientId=self.client)
+            sv, sw = float(np.linalg.norm(v)), float(np.linalg.norm(w))
+            if sv > self.STILL_MPS or sw > self.STILL_RAD_S:
+                out.append((o.name, sv, sw))
+        return out
+
+    def settle_until_still(self) -> dict:
+        """Step (no hooks) until every object is still, within SETTLE_MIN_S..SETTLE_MAX_S.
+
+        Returns ``{'still': bool, 'settle_s': float, 'moving': [(name, m/s, rad/s), ...]}``; an
+        object that never comes to rest (rolling, rocking) is named in ``moving`` and the episode
+        goes on with it as it is.
+        """
+        self.settle(self.SETTLE_MIN_S)
+        t, still_for = self.SETTLE_MIN_S, 0.0
+        chunk = 0.05
+        while True:
+            moving = self.moving_objects()
+            still_for = still_for + chunk if not moving else 0.0
+            if (not moving and t <= self.SETTLE_MIN_S) or still_for >= self.STILL_FOR_S or t >= self.SETTLE_MAX_S - 1e-9:
+                break
+            self.settle(chunk)
+            t += chunk
+        return {"still": not moving, "settle_s": round(t, 3),
+                "moving": [(n, round(v, 4), round(w, 4)) for n, v, w in moving]}
 
     def settle(self, seconds: float) -> None:
         """Step without hooks (scene start-up), so objects come to rest."""

@@ -39,9 +39,17 @@ CATEGORY_MODELS: dict[str, str] = {
     "box": "box",
     "mug": "mug",
     "tray": "container",
-    "object": "box",
+    "ball": "sphere",
+    "sphere": "sphere",
+    "object": "points",
 }
-Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
+#: ``points``: no shape model; perception estimates the object from its point cloud (see
+#: ``bt_manip.perception.cloud``). Any other category a scene names is estimated the same way.
+Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "ball", "sphere", "object"]
+#: A category of the user's own (no shape model: estimated from the points).
+UserCategory = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]*$")]
+#: Labels the segmentation gives to what is not an object.
+RESERVED_CATEGORIES = ("table", "robot", "person")
 
 
 def _check_range(r: Range | None) -> None:
@@ -87,9 +95,10 @@ class Region(Spec):
 
 class ObjectBase(Spec):
     name: str = Field(..., pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="Object name used by tasks.")
-    category: Category | None = Field(
-        None, description="What the camera's segmentation calls it (cup, bottle, box, mug, tray, ...); "
-        "it picks the shape model perception fits. Default: from the shape.")
+    category: Category | UserCategory | None = Field(
+        None, description="What the camera's segmentation calls it (cup, bottle, box, mug, tray, ball, ...); "
+        "it picks the shape model perception fits (any other name: none, the estimate is the point cloud). "
+        "Default: from the shape.")
     region: Region | None = Field(None, description="Placement region; the seed picks a point inside.")
     position_m: tuple[float, float] | None = Field(None, description="Fixed (x, y) on the table (m).")
     yaw_rad: float | Range = Field(0.0, description="Yaw (rad), or a [low, high] range.")
@@ -108,6 +117,13 @@ class ObjectBase(Spec):
     _yaw_ordered = field_validator("yaw_rad")(classmethod(_ordered))
     _friction = field_validator("friction")(_in(0.0, 5.0))
 
+    @field_validator("category")
+    @classmethod
+    def _not_reserved(cls, v):
+        if v in RESERVED_CATEGORIES:
+            raise ValueError(f"'{v}' is what the camera calls the {v}, not an object category")
+        return v
+
     def footprint_radius_m(self) -> float:  # pragma: no cover - every shape overrides it
         raise NotImplementedError
 
@@ -120,13 +136,41 @@ class ObjectBase(Spec):
 
 
 class CylinderObject(ObjectBase):
-    """An upright cylinder: a cup, a can, a bottle."""
+    """A cylinder: upright (a cup, a can, a bottle) or lying on its side (its axis along the yaw)."""
 
     shape: Literal["cylinder"] = Field(..., description="Selects this object type.")
     radius_m: float = Field(..., gt=0.005, le=0.3, description="Radius of the cylinder (m).")
-    height_m: float = Field(..., gt=0.005, le=0.6, description="Height of the cylinder; it stands on the table (m).")
+    height_m: float = Field(..., gt=0.005, le=0.6, description="Height (length) of the cylinder (m).")
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    orientation: Literal["upright", "lying"] = Field(
+        "upright", description="upright: stands on an end face; lying: on its side, the axis horizontal "
+        "along yaw_rad.")
     default_category: ClassVar[str] = "cylinder"
+
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
+
+    def footprint_radius_m(self) -> float:
+        if self.orientation == "lying":
+            return 0.5 * math.hypot(self.height_m, 2 * self.radius_m)
+        return self.radius_m
+
+    @property
+    def kind(self) -> str:
+        # A lying cylinder is not what the upright-cylinder model describes.
+        if self.category is None and self.orientation == "lying":
+            return "object"
+        return self.category or self.default_category
+
+
+class SphereObject(ObjectBase):
+    """A ball resting on the table."""
+
+    shape: Literal["sphere"] = Field(..., description="Selects this object type.")
+    radius_m: float = Field(..., gt=0.005, le=0.3, description="Radius of the ball (m).")
+    mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    rolling_friction: float = Field(0.001, ge=0.0, le=0.1, description="Rolling friction (m): keeps a "
+                                    "ball from rolling away on a flat table.")
+    default_category: ClassVar[str] = "ball"
 
     _mass = field_validator("mass_kg")(_in(0.0, 20.0))
 
@@ -156,23 +200,63 @@ class BoxObject(ObjectBase):
 
 
 class UrdfObject(ObjectBase):
-    """An object from a URDF file (pybullet_data path or relative to the scene file)."""
+    """An object from a URDF file (pybullet_data path or relative to the scene file).
+
+    With ``roll_rad`` or ``pitch_rad`` it is turned about the world x then y axis before the
+    yaw; it is dropped from where it is put and settles on the table (an object that would start
+    inside the table is first lifted clear of it).
+    """
 
     shape: Literal["urdf"] = Field(..., description="Selects this object type.")
     urdf: str = Field(..., description="URDF file: relative to the scene file, else a pybullet_data path.")
     scale: float = Field(1.0, gt=0, le=10.0, description="Scale factor applied to the whole URDF.")
     footprint_m: float = Field(..., gt=0, le=1.0, description="Radius of the object's footprint (m), for placement.")
     z_offset_m: float = Field(0.0, ge=-0.5, le=0.5, description="Height of the URDF origin above the table (m).")
+    roll_rad: float | Range = Field(0.0, description="Roll about the world x axis (rad), or a [low, high] range.")
+    pitch_rad: float | Range = Field(0.0, description="Pitch about the world y axis (rad), or a [low, high] range.")
     mass_kg: float | Range | None = Field(None, description="Override the URDF mass (kg).")
     fixed: bool = Field(False, description="Fixed to the world (a tray, a shelf).")
 
     _mass = field_validator("mass_kg")(_in(0.0, 20.0))
+    _rp_ordered = field_validator("roll_rad", "pitch_rad")(classmethod(_ordered))
 
     def footprint_radius_m(self) -> float:
         return self.footprint_m
 
 
-SceneObject = Annotated[Union[CylinderObject, BoxObject, UrdfObject], Field(discriminator="shape")]
+class MeshObject(ObjectBase):
+    """A rigid object from a triangle mesh (.obj or .stl), convex-decomposed by pybullet's loader
+    only as far as the file's own parts go (each part's convex hull collides).
+
+    Placed with its lowest point on the table, turned by ``roll_rad``, ``pitch_rad`` and the yaw.
+    """
+
+    shape: Literal["mesh"] = Field(..., description="Selects this object type.")
+    mesh: str = Field(..., pattern=r"(?i)\.(obj|stl)$", description="Mesh file (.obj or .stl): relative to "
+                      "the scene file, else a pybullet_data path.")
+    scale: float | Vec3 = Field(1.0, description="Scale of the mesh's units to metres: one factor or (x, y, z).")
+    footprint_m: float = Field(..., gt=0, le=1.0, description="Radius of the object's footprint (m), for placement.")
+    mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    roll_rad: float | Range = Field(0.0, description="Roll about the world x axis (rad), or a [low, high] range.")
+    pitch_rad: float | Range = Field(0.0, description="Pitch about the world y axis (rad), or a [low, high] range.")
+
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
+    _rp_ordered = field_validator("roll_rad", "pitch_rad")(classmethod(_ordered))
+
+    @field_validator("scale")
+    @classmethod
+    def _scale(cls, v):
+        for s in (v if isinstance(v, tuple) else (v,)):
+            if not (0 < s <= 100.0):
+                raise ValueError(f"every scale factor must be in (0, 100] (got {s})")
+        return v
+
+    def footprint_radius_m(self) -> float:
+        return self.footprint_m
+
+
+SceneObject = Annotated[Union[CylinderObject, BoxObject, SphereObject, UrdfObject, MeshObject],
+                        Field(discriminator="shape")]
 
 
 class RobotSpec(Spec):
@@ -320,7 +404,7 @@ class LoadedScene:
         self.doc = doc
 
     def resolve(self, rel: str) -> str:
-        """A URDF path: relative to the scene file if it exists there, else a pybullet_data path."""
+        """A URDF or mesh path: relative to the scene file if it exists there, else a pybullet_data path."""
         cand = (self.path.parent / rel).resolve()
         return str(cand) if cand.exists() else rel
 
@@ -400,11 +484,14 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
         if isinstance(o, UrdfObject) and not _urdf_exists(path, o.urdf):
             errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf",
                                    f"URDF file not found: {o.urdf} (looked next to the scene and in pybullet_data)"))
+        if isinstance(o, MeshObject) and not _urdf_exists(path, o.mesh):
+            errs.append(Diagnostic(doc.pos(base + ("mesh",)), f"objects[{i}].mesh",
+                                   f"mesh file not found: {o.mesh} (looked next to the scene and in pybullet_data)"))
     # Objects at fixed positions must not interpenetrate: pybullet would push them apart at the start
     # (the regions' objects are kept clear of them, and of each other, when an episode is built).
     # A container (a tray) may hold objects put in it.
     fixed = [(i, o, _footprint(o)) for i, o in enumerate(spec.objects)
-             if o.position_m is not None and CATEGORY_MODELS[o.kind] != "container"]
+             if o.position_m is not None and CATEGORY_MODELS.get(o.kind) != "container"]
     for k, (i, o, f) in enumerate(fixed):
         for j, q, g in fixed[:k]:
             depth = _overlap_m(g, f)
