@@ -2,11 +2,15 @@
 
 A camera sees the faces of an object that look towards it; behind them the object may extend
 anywhere in the shadow those faces cast along the camera's rays, down to the support. The
-**bound** is that shadow volume sampled as points: every seen point, and the ray beyond it from
-the camera continued down to the support surface. The object lies inside it (it is never
-smaller than what was seen), so a hand that keeps clear of the bound keeps clear of the object;
-where the object really ends inside the shadow is unknown, and a grasp planned on the bound
-closes on the outermost place the object could be.
+**bound** is that shadow sampled as points: every seen point, and the ray beyond it from the
+camera continued down to the support surface, but no further than ``SHADOW_REACH_M``
+horizontally from the seen point. It is never smaller than what was seen; a hand that keeps
+clear of it keeps clear of the object if the hidden side does not overhang the seen outline
+by more than that reach (a wall under a seen top edge does not; the hidden lower half of a ball
+or a lying cylinder of radius r overhangs by r (1 - sin e) for a camera elevation e, 4 mm for
+r = 30 mm at the default camera's 58 deg; 6 mm for r = 40 mm). The whole shadow would be exact about what is
+hidden, but its length (0.6 x the height at 58 deg) makes every object look too wide to grasp
+across the camera's line of sight.
 
 Normals come from the depth image: the cross product of the central differences of the
 back-projected pixel grid, turned to face the camera, taken only where both neighbours in each
@@ -23,6 +27,8 @@ from ..plant.camera import Frame
 
 #: Height step (m) at which each shadow ray is sampled between its seen point and the support.
 SHADOW_STEP_M = 0.004
+#: Largest horizontal distance (m) a shadow ray is followed beyond its seen point (see above).
+SHADOW_REACH_M = 0.006
 #: At most this many seen points are kept in an estimate (a stride over the pixels).
 MAX_CLOUD_POINTS = 700
 
@@ -71,14 +77,19 @@ def cloud_with_normals(frame: Frame, mask: np.ndarray, step: int = 2) -> tuple[n
     return pts, n
 
 
-def shadow_bound(pts: np.ndarray, cam: np.ndarray, support_z: float, step_m: float = SHADOW_STEP_M) -> np.ndarray:
+def shadow_bound(pts: np.ndarray, cam: np.ndarray, support_z: float, step_m: float = SHADOW_STEP_M,
+                 reach_m: float = SHADOW_REACH_M) -> np.ndarray:
     """The seen points and their shadows: each camera ray continued beyond its point down to the
-    support, sampled every ``step_m`` of height (the last sample just above the support)."""
+    support (no further than ``reach_m`` horizontally), sampled every ``step_m`` of height, then
+    straight down to the support from where the ray stops."""
     if len(pts) == 0:
         return pts
     d = pts - cam
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
     drop = np.maximum(pts[:, 2] - (support_z + 0.001), 0.0)
+    # Height a ray descends over reach_m of horizontal travel; below that it goes straight down.
+    slope = -d[:, 2] / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-6)
+    ray_drop = np.minimum(drop, reach_m * slope)
     k_max = int(math.ceil(float(drop.max()) / step_m)) if len(drop) else 0
     out = [pts]
     dz = np.minimum(d[:, 2], -1e-3)  # every ray from the camera above the table goes down
@@ -87,8 +98,11 @@ def shadow_bound(pts: np.ndarray, cam: np.ndarray, support_z: float, step_m: flo
         keep = (k - 1) * step_m < drop  # rays not yet at the support
         if not keep.any():
             break
-        t = h[keep] / -dz[keep]
-        out.append(pts[keep] + t[:, None] * d[keep])
+        hr = np.minimum(h[keep], ray_drop[keep])
+        t = hr / -dz[keep]
+        q = pts[keep] + t[:, None] * d[keep]
+        q[:, 2] = pts[keep, 2] - h[keep]
+        out.append(q)
     return np.vstack(out)
 
 

@@ -310,6 +310,8 @@ class Plant:
                 else:
                     zc = z0 + o.height_m / 2
                 body = p.createMultiBody(mass, col, vis, [x, y, zc], orn, physicsClientId=c)
+                if o.orientation == "lying":  # as a ball's: without it, it rolls off the table on its own
+                    p.changeDynamics(body, -1, rollingFriction=0.001, physicsClientId=c)
             elif isinstance(o, BoxObject):
                 mass = self._sample(o.mass_kg)
                 half = [s / 2 for s in o.size_m]
