@@ -81,7 +81,7 @@ def _opening(c: Candidate, p: PlanParams) -> float:
 
 #: Least free gap (m) on each side of the object, beyond its position uncertainty, when the
 #: opening is less than the width plus both clearances (an object near the stroke).
-MIN_GAP_M = 0.001
+MIN_GAP_M = 0.0005
 
 
 def fits(c: Candidate, p: PlanParams, uncertainty_m: float = 0.0) -> bool:

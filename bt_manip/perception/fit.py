@@ -186,8 +186,10 @@ def fit_box(pts: np.ndarray, support_z: float, scale_m: float = 0.0015, edge_m: 
     rim = outline_points(base[:, :2], edge_m) if len(top_pts) >= 10 else pts[:0, :2]
     theta0 = np.array([c0[0], c0[1], yaw0, max(half0[0], 0.004), max(half0[1], 0.004), top0])
 
+    # The outermost pixels that see the top lie within a pixel inside its edge, half a pixel on
+    # average: the outline sits that far inside the footprint.
     def resid(theta):
-        return np.concatenate([box_sdf(theta, pts, support_z), rect_sdf(theta, rim)])
+        return np.concatenate([box_sdf(theta, pts, support_z), rect_sdf(theta, rim) + 0.5 * edge_m])
 
     res = least_squares(resid, theta0, loss="soft_l1", f_scale=scale_m,
                         bounds=([-np.inf, -np.inf, -np.inf, 0.002, 0.002, support_z + 0.005],
