@@ -49,10 +49,12 @@ def _h(angle: float) -> np.ndarray:
 
 def _contact(side_pts: np.ndarray, seen: np.ndarray, normals: np.ndarray, inward: np.ndarray,
              extreme: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-    """(point, inward normal, seen?) of one finger's contact at ``extreme``."""
+    """(point, inward normal, seen?) of one finger's contact at ``extreme``: the seen points near
+    it whose normals face the finger (within 60 deg of the closing axis: not the top face at an
+    edge), else the hidden side's assumed normal."""
     if len(seen):
         d = np.linalg.norm(seen - extreme, axis=1)
-        near = d < NORMAL_RADIUS_M
+        near = (d < NORMAL_RADIUS_M) & (normals @ -inward > 0.5)
         if near.sum() >= 2:
             n = -normals[near].mean(0)
             nn = float(np.linalg.norm(n))
@@ -76,10 +78,11 @@ def _pair(est: ObjectEstimate, slab: np.ndarray, y: np.ndarray, seen: np.ndarray
     base = math.asin(min(1.0, est.uncertainty_m / max(width / 2, 1e-3)))
     unc = base + max(SEEN_NORMAL_RAD if seen_hi else HIDDEN_NORMAL_RAD,
                      SEEN_NORMAL_RAD if seen_lo else HIDDEN_NORMAL_RAD)
-    # The fingers press where the bound ends; a contact taken from the seen surface keeps its
-    # normal but sits on the bound's outermost plane along the closing axis.
-    p_hi = p_hi + (a[i_hi] - p_hi @ y) * y
-    p_lo = p_lo + (a[i_lo] - p_lo @ y) * y
+    # The fingers are parallel pads: both contacts are on one line along the closing axis (through
+    # the middle of the two patches), each where the bound ends along it.
+    m = 0.5 * (p_hi + p_lo)
+    p_hi = m + (a[i_hi] - m @ y) * y
+    p_lo = m + (a[i_lo] - m @ y) * y
     return width, 0.5 * (a[i_hi] + a[i_lo]), [(p_hi, n_hi), (p_lo, n_lo)], unc
 
 

@@ -28,7 +28,7 @@ from ..plant.camera import Frame
 #: Height step (m) at which each shadow ray is sampled between its seen point and the support.
 SHADOW_STEP_M = 0.004
 #: Largest horizontal distance (m) a shadow ray is followed beyond its seen point (see above).
-SHADOW_REACH_M = 0.006
+SHADOW_REACH_M = 0.012
 #: At most this many seen points are kept in an estimate (a stride over the pixels).
 MAX_CLOUD_POINTS = 700
 

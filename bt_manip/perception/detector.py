@@ -50,9 +50,12 @@ FITTERS = {"cylinder": fit_cylinder, "box": fit_box, "mug": fit_mug, "container"
 NOT_OBJECTS = ("table", "robot", "person")
 #: A shape model is used only when it explains the points: at least this share of them within 3
 #: fit scales (4.5 mm) of its surface ...
-MIN_EXPLAINED = 0.8
+MIN_EXPLAINED = 0.97
 #: ... and an RMS distance of those inliers below this (m). Otherwise the estimate is model-free.
-MAX_RMS_M = 0.003
+#: Measured with the default camera (1 mm depth noise at 1 m): the right model explains 99-100 %
+#: of the points at 0.4-0.65 mm RMS (cups, bottles, cans, boxes, mugs on seeds of table_objects,
+#: table_clutter); a 60 mm ball labelled box or cylinder 87-95 % at 2.2-2.3 mm.
+MAX_RMS_M = 0.0015
 #: At most this many points of the bound are kept (an even stride).
 MAX_BOUND_POINTS = 2500
 
