@@ -57,11 +57,16 @@ def test_fits_match_ground_truth(estimates):
             assert abs(e.features["handle_width_m"] - 0.011) < 0.004
 
 
-def test_occluded_box_reports_large_uncertainty(estimates):
-    # On seed 9 the bottle hides the far end of the box: the fit cannot pin the box's length.
-    box = [e for s, e, _, _ in estimates if s == 9 and e.name == "box"][0]
-    cup = [e for s, e, _, _ in estimates if s == 9 and e.name == "cup"][0]
-    assert box.uncertainty_m > 0.05 > 0.002 > cup.uncertainty_m
+def test_box_uncertainty_is_bounded_and_honest(estimates):
+    # Every box in view is fitted with a finite uncertainty that covers its true error: the fit's
+    # covariance is regularised and the top outline pins the sides the camera sees edge-on (on
+    # seed 9 the box, in full view, once reported an unbounded 1.4 m here).
+    for seed, e, pos, _ in estimates:
+        if e.name != "box":
+            continue
+        err = math.hypot(e.position_m[0] - pos[0], e.position_m[1] - pos[1])
+        assert e.uncertainty_m < 0.003, (seed, e.uncertainty_m)
+        assert err < 3 * e.uncertainty_m, (seed, err, e.uncertainty_m)
 
 
 def _truth_errors(scene: str, seeds, name: str | None = None):

@@ -27,12 +27,14 @@ OCCLUSION_DEPTH_M = 0.01
 OCCLUDED_SIGMAS = 3.0
 
 
-def occluded_outline(frame: Frame, mask: np.ndarray) -> float:
-    """Share of the outline of ``mask`` along which a nearer object (not the table) hides it."""
+def occluded_edge(frame: Frame, mask: np.ndarray) -> tuple[float, np.ndarray]:
+    """Share of the outline of ``mask`` along which a nearer object (not the table) hides it, and
+    the mask of those hidden edge pixels."""
     seg, z = frame.segmentation, frame.depth_m
     hiders = [i for i, (_, cat) in frame.labels.items() if cat != "table"]
     H, W = mask.shape
     edge_total = hidden = 0
+    hidden_px = np.zeros_like(mask)
     for dv, du in ((1, 0), (-1, 0), (0, 1), (0, -1)):
         here = (slice(max(0, -dv), H - max(0, dv)), slice(max(0, -du), W - max(0, du)))
         there = (slice(max(0, dv), H - max(0, -dv)), slice(max(0, du), W - max(0, -du)))
@@ -40,8 +42,16 @@ def occluded_outline(frame: Frame, mask: np.ndarray) -> float:
         edge_total += int(edge.sum())
         with np.errstate(invalid="ignore"):
             nearer = z[there] < z[here] - OCCLUSION_DEPTH_M
-        hidden += int((edge & nearer & np.isin(seg[there], hiders)).sum())
-    return hidden / edge_total if edge_total else 0.0
+        hid = edge & nearer & np.isin(seg[there], hiders)
+        hidden += int(hid.sum())
+        hidden_px[here] |= hid
+    return (hidden / edge_total if edge_total else 0.0), hidden_px
+
+
+def occluded_outline(frame: Frame, mask: np.ndarray) -> float:
+    """Share of the outline of ``mask`` along which a nearer object (not the table) hides it."""
+    return occluded_edge(frame, mask)[0]
+
 
 FITTERS = {"cylinder": fit_cylinder, "box": fit_box, "mug": fit_mug, "container": fit_container,
            "sphere": fit_sphere}
@@ -85,11 +95,16 @@ def estimate_instance(frame: Frame, instance: int) -> ObjectEstimate | None:
         support = float(np.min(pts[:, 2]))
     cam = frame.world_from_camera[:3, 3]
     px = pixel_footprint_m(frame, float(np.linalg.norm(np.median(pts, axis=0) - cam)))
-    hidden = occluded_outline(frame, mask) if model != "container" else 0.0
+    hidden, hidden_px = occluded_edge(frame, mask) if model != "container" else (0.0, None)
     truncated = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     rejected = None
     if model != "points":
-        fit: Fit = (fit_box(pts, support, edge_m=px) if model == "box" else FITTERS[model](pts, support))
+        if model == "box":
+            # The outline where a nearer object hides the box is the occluder's, not the box's.
+            occ = backproject(frame, hidden_px) if hidden_px is not None and hidden_px.any() else None
+            fit: Fit = fit_box(pts, support, edge_m=px, not_outline=occ)
+        else:
+            fit = FITTERS[model](pts, support)
         if model != "container" and (fit.explained < MIN_EXPLAINED or not fit.rms_m <= MAX_RMS_M):
             rejected = (f"{model} model does not explain the points ({fit.explained:.0%} within 4.5 mm of it, "
                         f"{MIN_EXPLAINED:.0%} needed; RMS {fit.rms_m * 1000:.1f} mm)")

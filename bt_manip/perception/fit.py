@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 
 @dataclass
@@ -171,19 +171,25 @@ def long_side_yaw(yaw: float, hx: float, hy: float) -> tuple[float, float, float
     return w, hx, hy
 
 
-def fit_box(pts: np.ndarray, support_z: float, scale_m: float = 0.0015, edge_m: float = 0.002) -> Fit:
+def fit_box(pts: np.ndarray, support_z: float, scale_m: float = 0.0015, edge_m: float = 0.002,
+            not_outline: np.ndarray | None = None) -> Fit:
     """Oriented box resting on ``support_z``: centre, yaw, extents; x is the long side.
 
     The visible faces alone leave a hidden side free (the far side of a box seen on one face moves
     with its width: a direction of zero information). The top face is seen whole from above, so
     its outline (the top points within ``edge_m``, about a pixel, of their hull) also lies on the
-    box's footprint rectangle: those residuals pin every side.
+    box's footprint rectangle: those residuals pin every side, except where the outline is a
+    nearer object's edge: outline points within 2 ``edge_m`` of ``not_outline`` (the hidden edge's
+    points) are left out, and a side seen only there stays free (a large uncertainty).
     """
     top0 = float(np.percentile(pts[:, 2], 98))
     top_pts = pts[pts[:, 2] > top0 - 0.006]
     base = top_pts if len(top_pts) >= 10 else pts
     c0, yaw0, half0 = min_area_rect(base[:, :2])
     rim = outline_points(base[:, :2], edge_m) if len(top_pts) >= 10 else pts[:0, :2]
+    if not_outline is not None and len(not_outline) and len(rim):
+        d, _ = cKDTree(not_outline[:, :2]).query(rim, k=1)
+        rim = rim[d > 2 * edge_m]
     theta0 = np.array([c0[0], c0[1], yaw0, max(half0[0], 0.004), max(half0[1], 0.004), top0])
 
     # The outermost pixels that see the top lie within a pixel inside its edge, half a pixel on
