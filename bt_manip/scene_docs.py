@@ -39,7 +39,9 @@ SECTIONS: dict[str, tuple[type, tuple[str, ...] | None]] = {
     "region": (sc.Region, None),
     "cylinder": (sc.CylinderObject, tuple(f for f in sc.CylinderObject.model_fields if f not in _OBJECT_COMMON)),
     "box": (sc.BoxObject, tuple(f for f in sc.BoxObject.model_fields if f not in _OBJECT_COMMON)),
+    "sphere": (sc.SphereObject, tuple(f for f in sc.SphereObject.model_fields if f not in _OBJECT_COMMON)),
     "urdf": (sc.UrdfObject, tuple(f for f in sc.UrdfObject.model_fields if f not in _OBJECT_COMMON)),
+    "mesh": (sc.MeshObject, tuple(f for f in sc.MeshObject.model_fields if f not in _OBJECT_COMMON)),
     "handover_partner": (sc.HandoverPartnerSpec, None),
     "human": (HumanSpec, None),
     "path_step": (PathStep, None),
@@ -112,7 +114,7 @@ def _fmt(v: Any) -> str:
 
 def _type(ann: Any) -> str:
     text = _type_name(ann)
-    text = text.replace("CylinderObject | BoxObject | UrdfObject", "object")
+    text = text.replace("CylinderObject | BoxObject | SphereObject | UrdfObject | MeshObject", "object")
     return text.replace("|", "\\|")
 
 
@@ -141,7 +143,8 @@ def table(name: str) -> str:
 def categories() -> str:
     """The table of object categories, the shape model perception fits to each, and the shapes
     whose default category it is."""
-    shapes = {"cylinder": sc.CylinderObject, "box": sc.BoxObject, "urdf": sc.UrdfObject}
+    shapes = {"cylinder": sc.CylinderObject, "box": sc.BoxObject, "sphere": sc.SphereObject,
+              "urdf": sc.UrdfObject, "mesh": sc.MeshObject}
     rows = ["| category | shape model perception fits | default category of |", "| --- | --- | --- |"]
     for cat in typing.get_args(sc.Category):
         of = ", ".join(f"`shape: {s}`" for s, cls in shapes.items() if cls.default_category == cat)
