@@ -303,3 +303,26 @@ def test_scene_rejects_a_reserved_category_and_a_missing_mesh(tmp_path):
     with pytest.raises(TaskError) as ei:
         load_scene(f2)
     assert "s2.yaml:" in str(ei.value) and "mesh file not found: no_such_file.obj" in str(ei.value)
+
+
+def test_urdf_glob_draws_a_file_per_seed_scaled_to_fit(tmp_path):
+    f = _scene(tmp_path, """\
+        - name: thing
+          shape: urdf
+          urdf: random_urdfs/00[1-9]/*.urdf
+          fit_width_m: 0.05
+          footprint_m: 0.09
+          mass_kg: 0.1
+          region: {x_m: [0.5, 0.55], y_m: [-0.05, 0.05]}
+        """)
+    scene = load_scene(f)
+    sizes = set()
+    for seed in range(4):
+        with Plant(scene, seed=seed) as plant:
+            b = plant.objects["thing"].body
+            visual = p.getVisualShapeData(b, physicsClientId=plant.client)
+            sizes.add((visual[0][4], tuple(round(s, 4) for s in visual[0][3])))  # mesh file, scale
+            lo, hi = _aabb(plant, "thing")
+            # Scaled as loaded: the narrower footprint side fits (it may have tipped when dropped).
+            assert min(hi[0] - lo[0], hi[1] - lo[1]) < 0.05 + 0.03
+    assert len(sizes) >= 2  # not the same file every time

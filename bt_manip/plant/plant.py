@@ -283,6 +283,7 @@ class Plant:
                  for i, o in enumerate(self.spec.objects) if o.position_m is not None]
         for i, o in enumerate(self.spec.objects):
             rad = o.footprint_radius_m()
+            urdf, scale = self._choose_urdf(o) if isinstance(o, UrdfObject) else (None, None)
             later_fixed = [(fx, fy, fr) for j, fx, fy, fr in fixed if j > i]
             for _attempt in range(200):
                 if o.position_m is not None:
@@ -339,8 +340,8 @@ class Plant:
                 self._rest_on_table(body, always=True)
             elif isinstance(o, UrdfObject):
                 orn = self._rpy(o, yaw)
-                body = p.loadURDF(self.scene.resolve(o.urdf), [x, y, z0 + o.z_offset_m], orn,
-                                  useFixedBase=o.fixed, globalScaling=o.scale, physicsClientId=c)
+                body = p.loadURDF(urdf, [x, y, z0 + o.z_offset_m], orn,
+                                  useFixedBase=o.fixed, globalScaling=scale, physicsClientId=c)
                 if not o.fixed:
                     self._rest_on_table(body, always=False)
                 if o.mass_kg is not None:
@@ -351,6 +352,28 @@ class Plant:
             p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
             self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4), o.kind)
         return None
+
+    def _choose_urdf(self, o: UrdfObject) -> tuple[str, float]:
+        """(file, scale) of a URDF object: a glob draws one file with the episode's generator;
+        ``fit_width_m`` scales it so the narrower side of its footprint's box (as loaded) is at most
+        that."""
+        from .scene import is_glob
+
+        if is_glob(o.urdf):
+            files = self.scene.resolve_glob(o.urdf)
+            path = files[int(self.rng.integers(len(files)))]
+        else:
+            path = self.scene.resolve(o.urdf)
+        scale = o.scale
+        if o.fit_width_m is not None:
+            c = self.client
+            probe = p.loadURDF(path, [0, 0, -5.0], globalScaling=scale, physicsClientId=c)
+            boxes = [p.getAABB(probe, j, physicsClientId=c) for j in range(-1, p.getNumJoints(probe, physicsClientId=c))]
+            p.removeBody(probe, physicsClientId=c)
+            w = min(max(b[1][k] for b in boxes) - min(b[0][k] for b in boxes) for k in (0, 1)) - 0.002
+            if w > o.fit_width_m:
+                scale *= o.fit_width_m / w
+        return path, scale
 
     def _rpy(self, o, yaw: float) -> np.ndarray:
         """Orientation of an object turned by its roll, then pitch (world x, y), then yaw."""

@@ -202,6 +202,9 @@ class BoxObject(ObjectBase):
 class UrdfObject(ObjectBase):
     """An object from a URDF file (pybullet_data path or relative to the scene file).
 
+    ``urdf`` may be a glob (``random_urdfs/*/*.urdf``): each episode draws one of the matching
+    files with its seed; with ``fit_width_m`` each is scaled to fit the gripper.
+
     With ``roll_rad`` or ``pitch_rad`` it is turned about the world x then y axis before the
     yaw; it is dropped from where it is put and settles on the table (an object that would start
     inside the table is first lifted clear of it).
@@ -216,6 +219,8 @@ class UrdfObject(ObjectBase):
     pitch_rad: float | Range = Field(0.0, description="Pitch about the world y axis (rad), or a [low, high] range.")
     mass_kg: float | Range | None = Field(None, description="Override the URDF mass (kg).")
     fixed: bool = Field(False, description="Fixed to the world (a tray, a shelf).")
+    fit_width_m: float | None = Field(None, gt=0.005, le=0.5, description="Scale the object down (after "
+                                      "scale) until the narrower side of its footprint's box is at most this (m).")
 
     _mass = field_validator("mass_kg")(_in(0.0, 20.0))
     _rp_ordered = field_validator("roll_rad", "pitch_rad")(classmethod(_ordered))
@@ -403,15 +408,35 @@ class LoadedScene:
         self.path = path
         self.doc = doc
 
+    def resolve_glob(self, pattern: str) -> list[str]:
+        """The files a glob matches, next to the scene file, else in pybullet_data (sorted)."""
+        return _glob(self.path, pattern)
+
     def resolve(self, rel: str) -> str:
         """A URDF or mesh path: relative to the scene file if it exists there, else a pybullet_data path."""
         cand = (self.path.parent / rel).resolve()
         return str(cand) if cand.exists() else rel
 
 
+def is_glob(rel: str) -> bool:
+    return any(ch in rel for ch in "*?[")
+
+
+def _glob(scene_path: Path, pattern: str) -> list[str]:
+    import pybullet_data
+
+    for root in (scene_path.parent, Path(pybullet_data.getDataPath())):
+        hits = sorted(str(f) for f in root.glob(pattern) if f.is_file())
+        if hits:
+            return hits
+    return []
+
+
 def _urdf_exists(scene_path: Path, rel: str) -> bool:
     import pybullet_data
 
+    if is_glob(rel):
+        return bool(_glob(scene_path, rel))
     return (scene_path.parent / rel).exists() or (Path(pybullet_data.getDataPath()) / rel).exists()
 
 
@@ -483,7 +508,8 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
                                        f"x [{x0:.3f}, {x1:.3f}], y [{y0:.3f}, {y1:.3f}]"))
         if isinstance(o, UrdfObject) and not _urdf_exists(path, o.urdf):
             errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf",
-                                   f"URDF file not found: {o.urdf} (looked next to the scene and in pybullet_data)"))
+                                   f"URDF file not found: {o.urdf} (looked next to the scene and in pybullet_data)"
+                                   + ("; no file matches the glob" if is_glob(o.urdf) else "")))
         if isinstance(o, MeshObject) and not _urdf_exists(path, o.mesh):
             errs.append(Diagnostic(doc.pos(base + ("mesh",)), f"objects[{i}].mesh",
                                    f"mesh file not found: {o.mesh} (looked next to the scene and in pybullet_data)"))
