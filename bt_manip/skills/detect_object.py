@@ -94,7 +94,13 @@ class DetectObject(Skill):
         self.write("output", best)
         x, y, z = best.position_m
         dims = ", ".join(f"{k[:-2]} {v:.3f}" for k, v in best.size_m.items())
+        notes = ""
+        if best.features.get("model_rejected"):
+            notes += f"; {best.features['model_rejected']}: estimated from its points"
+        moving = [n for n, _, _ in getattr(self.plant, "settle_report", {}).get("moving", ())]
+        if best.name in moving:
+            notes += "; it had not come to rest when the episode began"
         self.feedback_message = (f"found {best.name} ({best.category}, {best.shape}) [x {x:.3f} m, y {y:.3f} m, "
                                  f"z {z:.3f} m, {dims} m, uncertainty {best.uncertainty_m * 1000:.1f} mm, "
-                                 f"{best.n_points} points]")
+                                 f"{best.n_points} points{notes}]")
         return Status.SUCCESS
