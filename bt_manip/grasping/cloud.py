@@ -47,8 +47,7 @@ def _h(angle: float) -> np.ndarray:
     return np.array([math.cos(angle), math.sin(angle), 0.0])
 
 
-def _contact(side_pts: np.ndarray, seen: np.ndarray, normals: np.ndarray, inward: np.ndarray,
-             extreme: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+def _contact(seen: np.ndarray, normals: np.ndarray, inward: np.ndarray, extreme: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     """(point, inward normal, seen?) of one finger's contact at ``extreme``: the seen points near
     it whose normals face the finger (within 60 deg of the closing axis: not the top face at an
     edge), else the hidden side's assumed normal."""
@@ -98,8 +97,8 @@ def _pair(est: ObjectEstimate, slab: np.ndarray, y: np.ndarray, seen: np.ndarray
     if width < 0.004:
         return None
     s_pts, s_nrm = seen[plane], normals[plane]
-    p_hi, n_hi, seen_hi = _contact(slab, s_pts, s_nrm, _hidden_normal(s_pts, y, float(slab[i_hi, 2])), slab[i_hi])
-    p_lo, n_lo, seen_lo = _contact(slab, s_pts, s_nrm, _hidden_normal(s_pts, -y, float(slab[i_lo, 2])), slab[i_lo])
+    p_hi, n_hi, seen_hi = _contact(s_pts, s_nrm, _hidden_normal(s_pts, y, float(slab[i_hi, 2])), slab[i_hi])
+    p_lo, n_lo, seen_lo = _contact(s_pts, s_nrm, _hidden_normal(s_pts, -y, float(slab[i_lo, 2])), slab[i_lo])
     base = math.asin(min(1.0, est.uncertainty_m / max(width / 2, 1e-3)))
     unc = base + max(SEEN_NORMAL_RAD if seen_hi else HIDDEN_NORMAL_RAD,
                      SEEN_NORMAL_RAD if seen_lo else HIDDEN_NORMAL_RAD)
@@ -112,6 +111,8 @@ def _pair(est: ObjectEstimate, slab: np.ndarray, y: np.ndarray, seen: np.ndarray
 
 
 def cloud_candidates(est: ObjectEstimate, depth_m: float, base_xy: np.ndarray) -> list[Candidate]:
+    """Top and side candidates sampled on ``est.features['bound']`` (see the module docstring);
+    ``depth_m``: the top grasps' depth below the bound's top (also half the height is tried)."""
     f = est.features
     bound = np.asarray(f["bound"], dtype=float)
     seen = np.asarray(f.get("points", bound), dtype=float)
