@@ -50,7 +50,8 @@ def _h(angle: float) -> np.ndarray:
 def _contact(seen: np.ndarray, normals: np.ndarray, inward: np.ndarray, extreme: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
     """(point, inward normal, seen?) of one finger's contact at ``extreme``: the seen points near
     it whose normals face the finger (within 60 deg of the closing axis: not the top face at an
-    edge), else the hidden side's assumed normal."""
+    edge), else ``inward``: on the hidden side the bound's outermost plane along the closing axis
+    (its slope there is the camera rays', not the object's)."""
     if len(seen):
         d = np.linalg.norm(seen - extreme, axis=1)
         near = (d < NORMAL_RADIUS_M) & (normals @ -inward > 0.5)
@@ -60,31 +61,6 @@ def _contact(seen: np.ndarray, normals: np.ndarray, inward: np.ndarray, extreme:
             if nn > 0.3:  # normals that agree (not an edge where two faces meet)
                 return seen[near].mean(0), n / nn, True
     return extreme, inward, False
-
-
-#: Height (m) over which the bound's outermost extent is compared to find a hidden side's slope.
-SLOPE_DZ_M = 0.008
-
-
-def _hidden_normal(seen: np.ndarray, out: np.ndarray, z0: float) -> np.ndarray:
-    """Inward normal assumed where a contact at height ``z0``, outermost along ``out``, is not on
-    the seen surface: from how the seen points' extent along ``out`` changes with height there
-    (a side narrowing upwards tilts its normal up, out of a flat finger's friction cone); the
-    closing axis itself where the seen points do not tell (the bound's own shadow slope is the
-    camera's rays', not the object's)."""
-    if len(seen) < 4:
-        return -out
-    a = seen @ out
-    here = np.abs(seen[:, 2] - z0) < 0.25 * SLOPE_DZ_M
-    if here.sum() < 2:
-        return -out
-    for dz in (SLOPE_DZ_M, -SLOPE_DZ_M):
-        band = np.abs(seen[:, 2] - (z0 + dz)) < 0.25 * SLOPE_DZ_M
-        if band.sum() >= 2:
-            s = (float(a[band].max()) - float(a[here].max())) / dz  # d(extent)/dz
-            n_out = out - s * np.array([0.0, 0.0, 1.0])
-            return -n_out / np.linalg.norm(n_out)
-    return -out
 
 
 def _pair(est: ObjectEstimate, slab: np.ndarray, y: np.ndarray, seen: np.ndarray, normals: np.ndarray,
@@ -97,8 +73,8 @@ def _pair(est: ObjectEstimate, slab: np.ndarray, y: np.ndarray, seen: np.ndarray
     if width < 0.004:
         return None
     s_pts, s_nrm = seen[plane], normals[plane]
-    p_hi, n_hi, seen_hi = _contact(s_pts, s_nrm, _hidden_normal(s_pts, y, float(slab[i_hi, 2])), slab[i_hi])
-    p_lo, n_lo, seen_lo = _contact(s_pts, s_nrm, _hidden_normal(s_pts, -y, float(slab[i_lo, 2])), slab[i_lo])
+    p_hi, n_hi, seen_hi = _contact(s_pts, s_nrm, -y, slab[i_hi])
+    p_lo, n_lo, seen_lo = _contact(s_pts, s_nrm, y, slab[i_lo])
     base = math.asin(min(1.0, est.uncertainty_m / max(width / 2, 1e-3)))
     unc = base + max(SEEN_NORMAL_RAD if seen_hi else HIDDEN_NORMAL_RAD,
                      SEEN_NORMAL_RAD if seen_lo else HIDDEN_NORMAL_RAD)
