@@ -326,3 +326,36 @@ def test_urdf_glob_draws_a_file_per_seed_scaled_to_fit(tmp_path):
             # Scaled as loaded: the narrower footprint side fits (it may have tipped when dropped).
             assert min(hi[0] - lo[0], hi[1] - lo[1]) < 0.05 + 0.03
     assert len(sizes) >= 2  # not the same file every time
+
+
+def _obj_extent(path: str) -> np.ndarray:
+    """Extents (x, y, z) of the vertices of a Wavefront .obj file."""
+    v = np.array([[float(t) for t in line.split()[1:4]] for line in open(path) if line.startswith("v ")])
+    return v.max(0) - v.min(0)
+
+
+def test_mesh_glob_is_scaled_to_fit(tmp_path):
+    f = _scene(tmp_path, """\
+        - name: thing
+          shape: mesh
+          mesh: random_urdfs/00[1-9]/*.obj
+          fit_width_m: 0.05
+          footprint_m: 0.09
+          mass_kg: 0.1
+          region: {x_m: [0.5, 0.55], y_m: [-0.05, 0.05]}
+        """)
+    scene = load_scene(f)
+    files = set()
+    for seed in range(3):
+        with Plant(scene, seed=seed) as plant:
+            b = plant.objects["thing"].body
+            vis = p.getVisualShapeData(b, physicsClientId=plant.client)[0]
+            path, scale = vis[4].decode(), np.array(vis[3])
+            files.add(path)
+            # Scaled so that the narrower side of its footprint as created is at most 50 mm (a mesh's
+            # hull spans its vertices: 1 mm of slack for the hull's margin).
+            ext = _obj_extent(path) * scale
+            assert min(ext[0], ext[1]) < 0.05 + 0.001, (path, ext)
+            # Resting on the table.
+            assert p.getClosestPoints(b, plant.table, 0.002, physicsClientId=plant.client)
+    assert len(files) >= 2

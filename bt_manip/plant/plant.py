@@ -284,6 +284,7 @@ class Plant:
         for i, o in enumerate(self.spec.objects):
             rad = o.footprint_radius_m()
             urdf, scale = self._choose_urdf(o) if isinstance(o, UrdfObject) else (None, None)
+            path = self._choose_mesh(o) if isinstance(o, MeshObject) else None
             later_fixed = [(fx, fy, fr) for j, fx, fy, fr in fixed if j > i]
             for _attempt in range(200):
                 if o.position_m is not None:
@@ -329,14 +330,16 @@ class Plant:
             elif isinstance(o, MeshObject):
                 mass = self._sample(o.mass_kg)
                 scale = list(o.scale) if isinstance(o.scale, tuple) else [o.scale] * 3
-                path = self.scene.resolve(o.mesh)
-                if not path.startswith("/"):
-                    path = str(pybullet_data.getDataPath() + "/" + path)
-                col = p.createCollisionShape(p.GEOM_MESH, fileName=path, meshScale=scale, physicsClientId=c)
-                vis = p.createVisualShape(p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=o.color_rgba,
-                                          physicsClientId=c)
                 orn = self._rpy(o, yaw)
-                body = p.createMultiBody(mass, col, vis, [x, y, z0 + 0.5], orn, physicsClientId=c)
+                body = self._mesh_body(path, scale, mass, o.color_rgba, [x, y, z0 + 0.5], [0, 0, 0, 1])
+                if o.fit_width_m is not None:  # measured unturned: a turned hull's AABB is loose
+                    lo, hi = p.getAABB(body, -1, physicsClientId=c)
+                    w = min(hi[0] - lo[0], hi[1] - lo[1]) - 0.002
+                    if w > o.fit_width_m:
+                        p.removeBody(body, physicsClientId=c)
+                        scale = [s * o.fit_width_m / w for s in scale]
+                        body = self._mesh_body(path, scale, mass, o.color_rgba, [x, y, z0 + 0.5], [0, 0, 0, 1])
+                p.resetBasePositionAndOrientation(body, [x, y, z0 + 0.5], orn, physicsClientId=c)
                 self._rest_on_table(body, always=True)
             elif isinstance(o, UrdfObject):
                 orn = self._rpy(o, yaw)
@@ -374,6 +377,22 @@ class Plant:
             if w > o.fit_width_m:
                 scale *= o.fit_width_m / w
         return path, scale
+
+    def _choose_mesh(self, o: MeshObject) -> str:
+        """The mesh file of a mesh object: a glob draws one with the episode's generator."""
+        from .scene import is_glob
+
+        if is_glob(o.mesh):
+            files = self.scene.resolve_glob(o.mesh)
+            return files[int(self.rng.integers(len(files)))]
+        path = self.scene.resolve(o.mesh)
+        return path if path.startswith("/") else str(pybullet_data.getDataPath() + "/" + path)
+
+    def _mesh_body(self, path: str, scale, mass: float, rgba, pos, orn) -> int:
+        c = self.client
+        col = p.createCollisionShape(p.GEOM_MESH, fileName=path, meshScale=scale, physicsClientId=c)
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=rgba, physicsClientId=c)
+        return p.createMultiBody(mass, col, vis, pos, orn, physicsClientId=c)
 
     def _rpy(self, o, yaw: float) -> np.ndarray:
         """Orientation of an object turned by its roll, then pitch (world x, y), then yaw."""

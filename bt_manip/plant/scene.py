@@ -234,6 +234,7 @@ class MeshObject(ObjectBase):
     only as far as the file's own parts go (each part's convex hull collides).
 
     Placed with its lowest point on the table, turned by ``roll_rad``, ``pitch_rad`` and the yaw.
+    ``mesh`` may be a glob (one file drawn per episode), ``fit_width_m`` scales each to fit.
     """
 
     shape: Literal["mesh"] = Field(..., description="Selects this object type.")
@@ -244,6 +245,8 @@ class MeshObject(ObjectBase):
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
     roll_rad: float | Range = Field(0.0, description="Roll about the world x axis (rad), or a [low, high] range.")
     pitch_rad: float | Range = Field(0.0, description="Pitch about the world y axis (rad), or a [low, high] range.")
+    fit_width_m: float | None = Field(None, gt=0.005, le=0.5, description="Scale the object down (after "
+                                      "scale) until the narrower side of its footprint's box is at most this (m).")
 
     _mass = field_validator("mass_kg")(_in(0.0, 20.0))
     _rp_ordered = field_validator("roll_rad", "pitch_rad")(classmethod(_ordered))
