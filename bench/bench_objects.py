@@ -15,7 +15,7 @@ Beside each, the ablation: the same scenes, planner, approach and grip with the 
 by the object's true axis-aligned bounding box (``bench/gt_box.py``, which reads the simulator:
 a bench may, a skill may not). Rates come with a 95 % Wilson interval and the failures by reason.
 
-    .venv/bin/python bench/bench_objects.py [--objects N] [--seeds S] [--workers K] [--sets random,named]
+    .venv/bin/python bench/bench_objects.py [--objects N] [--start K] [--seeds S] [--workers K] [--sets random,named]
 """
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def extent(urdf: str) -> tuple[float, float, float]:
         p.disconnect(c)
 
 
-def objects(sets: list[str], n_random: int) -> list[tuple[str, str, str, str, float, float]]:
+def objects(sets: list[str], n_random: int, start: int = 0) -> list[tuple[str, str, str, str, float, float]]:
     """(set, name, urdf, category, scale, footprint radius m) of every object benched."""
     import pybullet_data
 
@@ -102,7 +102,7 @@ def objects(sets: list[str], n_random: int) -> list[tuple[str, str, str, str, fl
     if "random" in sets:
         root = Path(pybullet_data.getDataPath()) / "random_urdfs"
         nums = sorted(d.name for d in root.iterdir() if d.is_dir() and d.name.isdigit() and not d.name.endswith("0"))
-        for num in nums[:n_random]:
+        for num in nums[start:start + n_random]:
             urdf = f"random_urdfs/{num}/{num}.urdf"
             dx, dy, _ = extent(urdf)
             s = min(1.0, MAX_WIDTH_M / min(dx, dy))
@@ -117,7 +117,8 @@ def objects(sets: list[str], n_random: int) -> list[tuple[str, str, str, str, fl
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--objects", type=int, default=60, help="random_urdfs objects (the first N numbers)")
+    ap.add_argument("--objects", type=int, default=60, help="random_urdfs objects (N numbers from --start)")
+    ap.add_argument("--start", type=int, default=0, help="skip the first K random_urdfs numbers")
     ap.add_argument("--seeds", type=int, default=3, help="episodes (seeds 0..S-1) per object and pipeline")
     ap.add_argument("--workers", type=int, default=default_workers())
     ap.add_argument("--sets", default="random,named", help="comma-separated: random, named")
@@ -125,7 +126,7 @@ def main() -> int:
     args = ap.parse_args()
     sets = args.sets.split(",")
     pipes = args.pipelines.split(",")
-    objs = objects(sets, args.objects)
+    objs = objects(sets, args.objects, args.start)
     print(f"== bench_objects: {len(objs)} objects x {args.seeds} seeds, pipelines {', '.join(pipes)}, "
           f"{args.workers} workers ==")
     print(f"machine: {machine()}")
