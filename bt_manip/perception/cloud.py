@@ -8,9 +8,10 @@ horizontally from the seen point. It is never smaller than what was seen; a hand
 clear of it keeps clear of the object if the hidden side does not overhang the seen outline
 by more than that reach (a wall under a seen top edge does not; the hidden lower half of a ball
 or a lying cylinder of radius r overhangs by r (1 - sin e) for a camera elevation e, 4 mm for
-r = 30 mm at the default camera's 58 deg; 6 mm for r = 40 mm). The whole shadow would be exact about what is
-hidden, but its length (0.6 x the height at 58 deg) makes every object look too wide to grasp
-across the camera's line of sight.
+r = 30 mm at the default camera's 58 deg; an irregular object more: at a 6 mm reach a duck's
+hidden side stuck out 6.6 mm, at 12 mm none did in the tests). The whole shadow would be exact
+about what is hidden, but its length (0.6 x the height at 58 deg) makes every object look too
+wide to grasp across the camera's line of sight.
 
 Normals come from the depth image: the cross product of the central differences of the
 back-projected pixel grid, turned to face the camera, taken only where both neighbours in each
