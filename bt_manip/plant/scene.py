@@ -57,9 +57,17 @@ CATEGORY_MODELS: dict[str, str] = {
     "box": "box",
     "mug": "mug",
     "tray": "container",
-    "object": "box",
+    "ball": "sphere",
+    "sphere": "sphere",
+    "object": "points",
 }
-Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
+#: ``points``: no shape model; perception estimates the object from its point cloud (see
+#: ``bt_manip.perception.cloud``). Any other category a scene names is estimated the same way.
+Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "ball", "sphere", "object"]
+#: A category of the user's own (no shape model: estimated from the points).
+UserCategory = Annotated[str, Field(pattern=r"^[a-z][a-z0-9_]*$")]
+#: Labels the segmentation gives to what is not an object.
+RESERVED_CATEGORIES = ("table", "robot", "person")
 
 
 def _check_range(r: Range | None) -> None:
@@ -107,9 +115,10 @@ class Region(Spec):
 
 class ObjectBase(Spec):
     name: str = Field(..., pattern=r"^[A-Za-z_][A-Za-z0-9_]*$", description="Object name used by tasks.")
-    category: Category | None = Field(
-        None, description="What the camera's segmentation calls it (cup, bottle, box, mug, tray, ...); "
-        "it picks the shape model perception fits. Default: from the shape.")
+    category: Category | UserCategory | None = Field(
+        None, description="What the camera's segmentation calls it (cup, bottle, box, mug, tray, ball, ...); "
+        "it picks the shape model perception fits (any other name: none, the estimate is the point cloud). "
+        "Default: from the shape.")
     region: Region | None = Field(None, description="Placement region; the seed picks a point inside.")
     position_m: tuple[SceneM, SceneM] | None = Field(None, description="Fixed (x, y) on the table (m).")
     yaw_rad: float | Range = Field(0.0, description="Yaw (rad), or a [low, high] range.")
@@ -128,6 +137,13 @@ class ObjectBase(Spec):
     _yaw = field_validator("yaw_rad")(_in(-MAX_YAW_RAD, MAX_YAW_RAD, closed=True))
     _friction = field_validator("friction")(_in(0.0, 5.0))
 
+    @field_validator("category")
+    @classmethod
+    def _not_reserved(cls, v):
+        if v in RESERVED_CATEGORIES:
+            raise ValueError(f"'{v}' is what the camera calls the {v}, not an object category")
+        return v
+
     def footprint_radius_m(self) -> float:  # pragma: no cover - every shape overrides it
         raise NotImplementedError
 
@@ -140,13 +156,41 @@ class ObjectBase(Spec):
 
 
 class CylinderObject(ObjectBase):
-    """An upright cylinder: a cup, a can, a bottle."""
+    """A cylinder: upright (a cup, a can, a bottle) or lying on its side (its axis along the yaw)."""
 
     shape: Literal["cylinder"] = Field(..., description="Selects this object type.")
     radius_m: float = Field(..., gt=0.005, le=0.3, description="Radius of the cylinder (m).")
-    height_m: float = Field(..., gt=0.005, le=0.6, description="Height of the cylinder; it stands on the table (m).")
+    height_m: float = Field(..., gt=0.005, le=0.6, description="Height (length) of the cylinder (m).")
     mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    orientation: Literal["upright", "lying"] = Field(
+        "upright", description="upright: stands on an end face; lying: on its side, the axis horizontal "
+        "along yaw_rad.")
     default_category: ClassVar[str] = "cylinder"
+
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
+
+    def footprint_radius_m(self) -> float:
+        if self.orientation == "lying":
+            return 0.5 * math.hypot(self.height_m, 2 * self.radius_m)
+        return self.radius_m
+
+    @property
+    def kind(self) -> str:
+        # A lying cylinder is not what the upright-cylinder model describes.
+        if self.category is None and self.orientation == "lying":
+            return "object"
+        return self.category or self.default_category
+
+
+class SphereObject(ObjectBase):
+    """A ball resting on the table."""
+
+    shape: Literal["sphere"] = Field(..., description="Selects this object type.")
+    radius_m: float = Field(..., gt=0.005, le=0.3, description="Radius of the ball (m).")
+    mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    rolling_friction: float = Field(0.001, ge=0.0, le=0.1, description="Rolling friction (m): keeps a "
+                                    "ball from rolling away on a flat table.")
+    default_category: ClassVar[str] = "ball"
 
     _mass = field_validator("mass_kg")(_in(0.0, 20.0))
 
@@ -176,23 +220,71 @@ class BoxObject(ObjectBase):
 
 
 class UrdfObject(ObjectBase):
-    """An object from a URDF file (pybullet_data path or relative to the scene file)."""
+    """An object from a URDF file (pybullet_data path or relative to the scene file).
+
+    ``urdf`` may be a glob (``random_urdfs/*/*.urdf``): each episode draws one of the matching
+    files with its seed; with ``fit_width_m`` each is scaled to fit the gripper.
+
+    With ``roll_rad`` or ``pitch_rad`` it is turned about the world x then y axis before the
+    yaw; it is dropped from where it is put and settles on the table (an object that would start
+    inside the table is first lifted clear of it).
+    """
 
     shape: Literal["urdf"] = Field(..., description="Selects this object type.")
     urdf: str = Field(..., description="URDF file: relative to the scene file, else a pybullet_data path.")
     scale: float = Field(1.0, gt=0, le=10.0, description="Scale factor applied to the whole URDF.")
     footprint_m: float = Field(..., gt=0, le=1.0, description="Radius of the object's footprint (m), for placement.")
     z_offset_m: float = Field(0.0, ge=-0.5, le=0.5, description="Height of the URDF origin above the table (m).")
+    roll_rad: float | Range = Field(0.0, description="Roll about the world x axis (rad), or a [low, high] range.")
+    pitch_rad: float | Range = Field(0.0, description="Pitch about the world y axis (rad), or a [low, high] range.")
     mass_kg: float | Range | None = Field(None, description="Override the URDF mass (kg).")
     fixed: bool = Field(False, description="Fixed to the world (a tray, a shelf).")
+    fit_width_m: float | None = Field(None, gt=0.005, le=0.5, description="Scale the object down (after "
+                                      "scale) until the narrower side of its footprint's box is at most this (m).")
 
     _mass = field_validator("mass_kg")(_in(0.0, 20.0))
+    _rp_ordered = field_validator("roll_rad", "pitch_rad")(classmethod(_ordered))
 
     def footprint_radius_m(self) -> float:
         return self.footprint_m
 
 
-SceneObject = Annotated[Union[CylinderObject, BoxObject, UrdfObject], Field(discriminator="shape")]
+class MeshObject(ObjectBase):
+    """A rigid object from a triangle mesh (.obj or .stl), convex-decomposed by pybullet's loader
+    only as far as the file's own parts go (each part's convex hull collides).
+
+    Placed with its lowest point on the table, turned by ``roll_rad``, ``pitch_rad`` and the yaw.
+    ``mesh`` may be a glob (one file drawn per episode), ``fit_width_m`` scales each to fit.
+    """
+
+    shape: Literal["mesh"] = Field(..., description="Selects this object type.")
+    mesh: str = Field(..., pattern=r"(?i)\.(obj|stl)$", description="Mesh file (.obj or .stl): relative to "
+                      "the scene file, else a pybullet_data path.")
+    scale: float | Vec3 = Field(1.0, description="Scale of the mesh's units to metres: one factor or (x, y, z).")
+    footprint_m: float = Field(..., gt=0, le=1.0, description="Radius of the object's footprint (m), for placement.")
+    mass_kg: float | Range = Field(..., description="Mass (kg), or a [low, high] range.")
+    roll_rad: float | Range = Field(0.0, description="Roll about the world x axis (rad), or a [low, high] range.")
+    pitch_rad: float | Range = Field(0.0, description="Pitch about the world y axis (rad), or a [low, high] range.")
+    fit_width_m: float | None = Field(None, gt=0.005, le=0.5, description="Scale the object down (after "
+                                      "scale) until the narrower side of its footprint's box is at most this (m).")
+
+    _mass = field_validator("mass_kg")(_in(0.0, 20.0))
+    _rp_ordered = field_validator("roll_rad", "pitch_rad")(classmethod(_ordered))
+
+    @field_validator("scale")
+    @classmethod
+    def _scale(cls, v):
+        for s in (v if isinstance(v, tuple) else (v,)):
+            if not (0 < s <= 100.0):
+                raise ValueError(f"every scale factor must be in (0, 100] (got {s})")
+        return v
+
+    def footprint_radius_m(self) -> float:
+        return self.footprint_m
+
+
+SceneObject = Annotated[Union[CylinderObject, BoxObject, SphereObject, UrdfObject, MeshObject],
+                        Field(discriminator="shape")]
 
 
 class RobotSpec(Spec):
@@ -349,8 +441,12 @@ class LoadedScene:
         self.path = path
         self.doc = doc
 
+    def resolve_glob(self, pattern: str) -> list[str]:
+        """The files a glob matches, next to the scene file, else in pybullet_data (sorted)."""
+        return _glob(self.path, pattern)
+
     def resolve(self, rel: str) -> str:
-        """A URDF path: relative to the scene file if it exists there, else a pybullet_data path."""
+        """A URDF or mesh path: relative to the scene file if it exists there, else a pybullet_data path."""
         cand = (self.path.parent / rel).resolve()
         return str(cand) if cand.exists() else rel
 
@@ -361,24 +457,38 @@ def _pybullet_data() -> Path:
     return Path(pybullet_data.getDataPath()).resolve()
 
 
-def urdf_problem(scene_path: Path, rel: str) -> str | None:
-    """Why the URDF file ``rel`` of the scene at ``scene_path`` cannot be used, or None.
+def urdf_problem(scene_path: Path, rel: str, kind: str = "urdf") -> str | None:
+    """Why the URDF (``kind`` 'urdf') or mesh ('mesh') file ``rel`` of the scene at ``scene_path``
+    cannot be used, or None.
 
     The file is looked for next to the scene, then in pybullet_data; it must be a readable file of
-    at most :data:`MAX_URDF_BYTES` whose XML root is ``<robot>``, inside the scene's project (see
-    :mod:`bt_manip.spec.paths`) or pybullet_data."""
+    at most :data:`MAX_URDF_BYTES` (a URDF: whose XML root is ``<robot>``; a mesh: .obj or .stl),
+    inside the scene's project (see :mod:`bt_manip.spec.paths`) or pybullet_data. A glob must match
+    at least one file, and every file it matches is checked the same way."""
     from ..spec.paths import allowed_roots, escape_problem, inside
 
+    label = "URDF file" if kind == "urdf" else "mesh file"
     if not rel.strip():
-        return "the URDF path is empty"
-    near = scene_path.parent / rel
-    data = _pybullet_data() / rel
-    target = near if near.exists() else data if data.exists() else None
-    if target is None:
-        return f"URDF file not found: {rel} (looked next to the scene and in pybullet_data)"
-    if not inside(target, allowed_roots(scene_path) + [_pybullet_data()]):
-        return escape_problem(target, scene_path, "URDF file")
-    return file_problem(target, "urdf", rel)
+        return f"the {label} path is empty"
+    if is_glob(rel):
+        hits = [Path(h) for h in _glob(scene_path, rel)]
+        if not hits:
+            return (f"{label} not found: {rel} (looked next to the scene and in pybullet_data); "
+                    "no file matches the glob")
+    else:
+        near = scene_path.parent / rel
+        data = _pybullet_data() / rel
+        target = near if near.exists() else data if data.exists() else None
+        if target is None:
+            return f"{label} not found: {rel} (looked next to the scene and in pybullet_data)"
+        hits = [target]
+    for target in hits:
+        if not inside(target, allowed_roots(scene_path) + [_pybullet_data()]):
+            return escape_problem(target, scene_path, label)
+        bad = file_problem(target, kind, rel if len(hits) == 1 else f"{rel} ({target.name})")
+        if bad:
+            return bad
+    return None
 
 
 def file_problem(target: Path, kind: str, shown: str) -> str | None:
@@ -406,6 +516,20 @@ def file_problem(target: Path, kind: str, shown: str) -> str | None:
     if root.tag != "robot":
         return f"{shown} is not a URDF file: its XML root is <{root.tag}>, not <robot>"
     return None
+
+
+def is_glob(rel: str) -> bool:
+    return any(ch in rel for ch in "*?[")
+
+
+def _glob(scene_path: Path, pattern: str) -> list[str]:
+    import pybullet_data
+
+    for root in (scene_path.parent, Path(pybullet_data.getDataPath())):
+        hits = sorted(str(f) for f in root.glob(pattern) if f.is_file())
+        if hits:
+            return hits
+    return []
 
 
 def _footprint(o) -> tuple:
@@ -477,11 +601,14 @@ def check_scene(spec: SceneSpec, path: Path, doc: Doc) -> list[Diagnostic]:
         bad = urdf_problem(path, o.urdf) if isinstance(o, UrdfObject) else None
         if bad:
             errs.append(Diagnostic(doc.pos(base + ("urdf",)), f"objects[{i}].urdf", bad))
+        bad = urdf_problem(path, o.mesh, "mesh") if isinstance(o, MeshObject) else None
+        if bad:
+            errs.append(Diagnostic(doc.pos(base + ("mesh",)), f"objects[{i}].mesh", bad))
     # Objects at fixed positions must not interpenetrate: pybullet would push them apart at the start
     # (the regions' objects are kept clear of them, and of each other, when an episode is built).
     # A container (a tray) may hold objects put in it.
     fixed = [(i, o, _footprint(o)) for i, o in enumerate(spec.objects)
-             if o.position_m is not None and CATEGORY_MODELS[o.kind] != "container"]
+             if o.position_m is not None and CATEGORY_MODELS.get(o.kind) != "container"]
     for k, (i, o, f) in enumerate(fixed):
         for j, q, g in fixed[:k]:
             depth = _overlap_m(g, f)
