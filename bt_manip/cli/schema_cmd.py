@@ -4,6 +4,7 @@ registry and the subtrees of the files given) or of scene files."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from ..plugins import base_registry
 from ..schema import task_schema

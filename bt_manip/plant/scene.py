@@ -469,7 +469,7 @@ def urdf_problem(scene_path: Path, rel: str, kind: str = "urdf") -> str | None:
 
     label = "URDF file" if kind == "urdf" else "mesh file"
     if not rel.strip():
-        return f"the {label} path is empty"
+        return f"the {label.split()[0]} path is empty"
     if is_glob(rel):
         hits = [Path(h) for h in _glob(scene_path, rel)]
         if not hits:
