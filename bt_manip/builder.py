@@ -2,7 +2,15 @@
 
 The one place that wraps every motion leaf in a :class:`~bt_manip.safety.decorator.Safety`
 decorator and registers blackboard keys. Nothing in a task file can remove a Safety wrapper: the
-builder decides from the registry's ``motion`` flag, not from the task.
+builder decides from the registry's ``motion`` flag and from the behaviour's class (a
+:class:`~bt_manip.skills.motion.MotionSkill` is a motion whatever its registration says), not from
+the task. What the builder misses the plant catches: the arm refuses motor commands from outside
+a Safety wrapper (see :meth:`SafetyMonitor._command_gate`).
+
+On a plant, the tree gets two tick handlers: the monitor knows when a tick is under way (no
+emergency stop can be reset from inside one), and once an emergency stop is latched the tree ends
+after the tick (FAILURE, reason ``ESTOP``) unless a ``reset_estop`` leaf is running, waiting for
+the operator's reset.
 """
 
 from __future__ import annotations
@@ -76,6 +84,13 @@ class RunContext:
     safety_nodes: list[Safety] = field(default_factory=list)
     motion_nodes: list[py_trees.behaviour.Behaviour] = field(default_factory=list)
 
+    def acknowledge_estop(self, by: str = "api") -> bool:
+        """The operator's reset of a latched emergency stop, between ticks (see
+        :meth:`SafetyMonitor.acknowledge_estop`); True when no stop is latched afterwards."""
+        if self.monitor is None:
+            return True
+        return self.monitor.acknowledge_estop(by)
+
 
 @dataclass
 class NodeContext:
@@ -110,6 +125,12 @@ def reason_of(behaviour: py_trees.behaviour.Behaviour) -> str | None:
     return None
 
 
+def _is_motion_class(behaviour: Any) -> bool:
+    from .skills.motion import MotionSkill
+
+    return isinstance(behaviour, type) and issubclass(behaviour, MotionSkill)
+
+
 class Builder:
     def __init__(self, task: "TaskSpec", registry: Registry):
         self.task = task
@@ -121,7 +142,8 @@ class Builder:
         if nt is None:  # the loader checks kinds; a hand-made spec may not have
             raise KeyError(f"unknown node kind '{spec.kind}'")
         name = spec.name or spec.kind
-        ctx = NodeContext(spec.kind, name, spec.path or spec.kind, nt.motion, self.run)
+        motion = bool(nt.motion) or _is_motion_class(nt.behaviour)
+        ctx = NodeContext(spec.kind, name, spec.path or spec.kind, motion, self.run)
         if nt.category == "composite":
             node = nt.behaviour(spec, ctx, [self.build(c) for c in spec.children_specs()])
         elif nt.category == "decorator":
@@ -130,8 +152,8 @@ class Builder:
             node = nt.behaviour(spec, ctx)
         node.bt_path = ctx.path  # type: ignore[attr-defined]
         node.bt_kind = spec.kind  # type: ignore[attr-defined]
-        node.bt_motion = nt.motion  # type: ignore[attr-defined]
-        if nt.motion:
+        node.bt_motion = motion  # type: ignore[attr-defined]
+        if motion:
             self.run.motion_nodes.append(node)
             guard = Safety(node, ctx)
             guard.bt_path = ctx.path + ".safety"  # type: ignore[attr-defined]
@@ -167,6 +189,35 @@ def setup_tree(tree: py_trees.trees.BehaviourTree, plant: "Plant | None" = None)
     run.clock = SimClock(plant)
     if plant is not None:
         run.monitor = SafetyMonitor(run.task.safety).attach(plant)
+        _install_tick_handlers(tree, run)
     kwargs: dict[str, Any] = {"plant": plant, "clock": run.clock, "monitor": run.monitor}
     for node in tree.root.iterate():
         node.setup(**kwargs)
+
+
+def _install_tick_handlers(tree: py_trees.trees.BehaviourTree, run: RunContext) -> None:
+    from .safety.reset import ResetEstop
+
+    monitor = run.monitor
+
+    def before(_tree) -> None:
+        monitor.tick_in_progress = True
+
+    def after(t) -> None:
+        monitor.tick_in_progress = False
+        root = t.root
+        if monitor.estop is None or root.status != Status.RUNNING:
+            return
+        if any(isinstance(n, ResetEstop) and n.status == Status.RUNNING for n in root.iterate()):
+            return  # the task waits for the operator's reset
+        # An emergency stop ends the run: no motion may go on, and nothing else waits for a reset.
+        for child in root.children:
+            if child.status == Status.RUNNING:
+                child.stop(Status.INVALID)
+        root.stop(Status.FAILURE)
+        root.reason = "ESTOP"  # type: ignore[attr-defined]
+        run.failures.append(FailureRecord(getattr(root, "bt_path", "tree"), "estop", "ESTOP",
+                                          f"the tree ended: {monitor.estop}", run.clock.now()))
+
+    tree.add_pre_tick_handler(before)
+    tree.add_post_tick_handler(after)

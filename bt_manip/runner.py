@@ -67,6 +67,11 @@ class Run:
     def sim_time(self) -> float:
         return self.ctx.clock.now()
 
+    def acknowledge_estop(self, by: str = "api") -> bool:
+        """The operator resets a latched emergency stop (between ticks, e.g. from an observer's
+        ``on_tick``); see :mod:`bt_manip.safety.operator`. True when no stop is latched afterwards."""
+        return self.ctx.acknowledge_estop(by)
+
 
 def resolve_scene(task: TaskSpec, scene_override: str | Path | None) -> LoadedScene | None:
     if scene_override is not None:

@@ -3,6 +3,8 @@
 #   bt-run tasks/pick_cup.yaml --scene sim/table_cup_push.yaml
 # The hand comes within the e-stop distance first (a latched stop, exit code 3); the arm, held, must
 # still yield to the push so that the filtered wrist force stays under 1.5 x max_force_n.
+# An operator watches the cell: 2 s after an emergency stop they press its reset, and again every
+# second while its cause is still there (tasks/pick_cup_recover.yaml waits for that reset).
 scene: table_cup_push
 description: Panda, a 70 mm cup, and a person who pushes the robot's hand with a rising force.
 robot:
@@ -32,3 +34,6 @@ humans:
       - {walk_to_m: [0.45, -0.72], speed_mps: 1.2}
       - {push: hand, speed_mps: 0.15, depth_m: 0.12, force_rate_nps: 40, max_force_n: 120, hold_s: 2.0}
       - {walk_to_m: [2.5, -2.4], speed_mps: 1.2}
+operator:
+  acknowledge_after_s: 2.0
+  retry_s: 1.0

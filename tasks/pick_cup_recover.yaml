@@ -1,9 +1,12 @@
 # yaml-language-server: $schema=../task.schema.json
 task: pick_cup_recover
 description: >
-  pick_cup that rides out an emergency stop: after a stop it waits until the cause is gone (a
-  person back beyond 0.3 m, the push over, the link free), resets the stop and tries again, at
-  most three times in all. Run it with a person in the scene:
+  pick_cup that rides out an emergency stop: after a stop it waits (up to 60 s) for an operator to
+  reset it, which takes effect only once the cause is gone (a person back beyond 0.3 m, the push
+  over, the link free), then tries again, at most three times in all. The task cannot reset the
+  stop itself: the scene's operator does (sim/table_cup_push.yaml has one who presses reset 2 s
+  after a stop), or run.acknowledge_estop() between ticks; with nobody to reset it the run ends
+  with exit code 3. Run it with a person in the scene:
   bt-run tasks/pick_cup_recover.yaml --scene sim/table_cup_push.yaml
 scene: ../sim/table_cup.yaml
 safety: {max_force_n: 40}

@@ -1,5 +1,5 @@
 """Collision detection and the emergency stop: latched, the arm holds, every running motion fails
-with ESTOP, exit code 3, the event in the report; reset only once the cause is gone."""
+with ESTOP, exit code 3, the event in the report; reset only by the operator, once the cause is gone."""
 
 from __future__ import annotations
 
@@ -107,8 +107,9 @@ def test_estop_fails_every_running_motion_and_the_arm_holds(write_task):
 
 def test_reset_after_the_cause_is_gone_and_exit_code_0(tmp_path):
     """pick_cup_recover in the push scene: the hand comes within 0.1 m (latched stop), pushes the held
-    arm (it yields, the force stays under 60 N), leaves; the tree resets the stop once the person is
-    back beyond 0.3 m, tries again and lifts the cup. A reset-and-succeed run exits 0."""
+    arm (it yields, the force stays under 60 N), leaves; the scene's operator presses reset 2 s after
+    the stop and every second after: refused while the person is within 0.3 m, accepted once they
+    are beyond; the tree (reset_estop waiting for it) tries again and lifts the cup. Exit 0."""
     probe = StepProbe()
     r = run_task(bt_manip.load_task(TASKS / "pick_cup_recover.yaml"), seed=0, scene=SIM / "table_cup_push.yaml",
                  observers=[probe])
@@ -118,6 +119,13 @@ def test_reset_after_the_cause_is_gone_and_exit_code_0(tmp_path):
     kinds = [e["kind"] for e in s["events"]]
     estop, reset = s["events"][kinds.index("estop")], s["events"][kinds.index("reset")]
     assert estop["cause"] == "human_distance" and reset["cause"] == "human_distance"
+    assert reset["detail"].startswith("acknowledged by scripted operator")
+    refused = [e for e in s["events"] if e["kind"] == "reset_refused"]
+    assert len(refused) >= 2 and all("cause still present: person at" in e["detail"] for e in refused)
+    # The operator's presses: 2 s after the stop, then every 1 s (the last one accepted).
+    presses = [e["sim_time_s"] for e in refused] + [reset["sim_time_s"]]
+    assert presses[0] == pytest.approx(estop["sim_time_s"] + 2.0, abs=0.01)
+    assert np.diff(presses) == pytest.approx(np.ones(len(presses) - 1), abs=0.01)
     assert "compliance" in kinds[kinds.index("estop"):kinds.index("reset")]  # yielded while stopped
     assert s["peak_force_n"] <= 60.0
     # Reset only once the cause was gone: nobody within 0.3 m at the reset, and someone within

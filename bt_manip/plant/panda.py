@@ -67,6 +67,10 @@ SWEEP_FACTOR = 1.5
 SWEEP_FLOOR_MPS = 0.05
 
 
+class CommandRefused(RuntimeError):
+    """A motor command that did not come through the safety layer (see :attr:`Panda.command_gate`)."""
+
+
 def _max_row_norm(d: np.ndarray) -> float:
     """``float(np.max(np.linalg.norm(d, axis=1)))``, bit for bit, without its overhead (it runs at
     every physics step): numpy's row norm is ``sqrt(add.reduce(d * d, axis=1))``, and the square
@@ -322,6 +326,12 @@ class Panda:
         #: Largest finger force (N) any command may use; set by the safety monitor.
         self.grip_force_cap_n = math.inf
         self.halted = False
+        #: Set by the safety monitor when it attaches: called with the command's name before every
+        #: motor command (:meth:`move_to`, :meth:`move_joints`, :meth:`set_gripper`); it returns None
+        #: to let it through, or the reason it is refused (:class:`CommandRefused` is raised). A bare
+        #: arm (no monitor, as in calibration scripts) takes every command. Stopping (:meth:`cancel`)
+        #: is never refused.
+        self.command_gate = None
         #: The impedance law; the monitor sets ``impedance.active`` and :attr:`external_force`.
         self.impedance = Impedance()
         #: External force on the hand (N, world frame) the impedance law yields to.
@@ -403,6 +413,7 @@ class Panda:
     # -- commands from skills ----------------------------------------------------------------
     def move_to(self, pos, orn, speed_mps: float, accel_mps2: float = 0.5, pos_tol_m: float = 0.002) -> Motion:
         """Start a straight-line move of the TCP to (pos, orn); returns the Motion to poll."""
+        self._gate("move_to")
         start_pos, start_orn = self.cmd_pos.copy(), self.cmd_orn.copy()
         self.joint_motion = None
         self.motion = Motion(
@@ -414,6 +425,7 @@ class Panda:
 
     def move_joints(self, q_goal, speed_frac: float = 0.3) -> dict:
         """Start a joint-space move (synchronised, trapezoid-free linear blend) to ``q_goal``."""
+        self._gate("move_joints")
         q0 = self.q_target.copy()
         q_goal = np.clip(np.asarray(q_goal, dtype=float), self.lower, self.upper)
         dq = np.abs(q_goal - q0)
@@ -422,6 +434,13 @@ class Panda:
         self.joint_motion = {"q0": q0, "q1": q_goal, "t": 0.0, "T": duration, "state": "running",
                              "settle": 0.0, "rate": 0.0}
         return self.joint_motion
+
+    def _gate(self, what: str) -> None:
+        gate = self.command_gate
+        if gate is not None:
+            why = gate(what)
+            if why is not None:
+                raise CommandRefused(why)
 
     def cancel(self) -> None:
         """Stop the current move where the command is now (used when a skill is interrupted)."""
@@ -472,6 +491,7 @@ class Panda:
     def set_gripper(self, width_m: float, force_n: float) -> None:
         """Drive both fingers towards ``width_m`` total opening, each pushing at most ``force_n``
         (and never more than :attr:`grip_force_cap_n`, the task's grip force limit)."""
+        self._gate("set_gripper")
         self.gripper_target_m = float(np.clip(width_m, 0.0, 2 * FINGER_MAX_M))
         self.gripper_force_n = float(min(max(0.0, force_n), self.grip_force_cap_n))
         self._apply_gripper()

@@ -24,6 +24,7 @@ from ..spec.validate import validate
 from ..yamlpos import Doc, load
 from .human import HumanSpec
 from .obstacles import ObstacleSpec
+from ..safety.operator import OperatorSpec
 
 Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -294,6 +295,8 @@ class SceneSpec(Spec):
     humans: tuple[HumanSpec, ...] = Field((), description="People in the scene (see bt_manip.plant.human).")
     obstacles: tuple[ObstacleSpec, ...] = Field((), description="Unmodelled fixed boxes: no object, no "
                                                 "camera label (see bt_manip.plant.obstacles).")
+    operator: OperatorSpec | None = Field(None, description="A scripted operator who resets latched emergency "
+                                          "stops (see bt_manip.safety.operator); none: nobody does.")
 
     @model_validator(mode="after")
     def _unique_names(self) -> "SceneSpec":

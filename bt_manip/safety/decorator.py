@@ -10,6 +10,10 @@ Tick rules:
   otherwise FAILURE with the child's own reason.
 * RUNNING while the child runs (also while a protective stop holds the arm).
 
+The child's motor commands reach the arm only through the decorator: it ticks the child inside
+the monitor's motion scope (:meth:`SafetyMonitor.motion_scope`), and the arm refuses any command
+issued outside every scope (the run ends with an emergency stop naming the node).
+
 While its child runs, the decorator tells the plant's monitor which node is active (for events)
 and which objects the motion means to touch (its grasp target, for collision detection); the
 monitor enforces the limits at every physics step, so the limits hold between ticks too.
@@ -75,6 +79,7 @@ class Safety(py_trees.decorators.Decorator):
         self.reason = None
         if self.monitor is not None:
             self.monitor.active_node = self.ctx.path
+            self.monitor.guard_active(self, True)
             if self.monitor.plant is not None:
                 self.monitor.set_grasp_targets(contact_targets(self.decorated))
 
@@ -110,7 +115,11 @@ class Safety(py_trees.decorators.Decorator):
                     "HUMAN_BLOCKING", f"protective stop for {m.stop_run_s:.1f} s, longer than the patience "
                     f"of {patience:.1f} s ({where})")
             return
-        yield from super().tick()
+        if m is None:
+            yield from super().tick()
+            return
+        with m.motion_scope(self.ctx.path):  # the arm takes motor commands only inside it
+            yield from super().tick()
 
     def update(self) -> Status:
         status = self.decorated.status
@@ -126,5 +135,7 @@ class Safety(py_trees.decorators.Decorator):
         return status
 
     def terminate(self, new_status: Status) -> None:
-        if self.monitor is not None and self.monitor.active_node == self.ctx.path:
-            self.monitor.active_node = None
+        if self.monitor is not None:
+            self.monitor.guard_active(self, False)
+            if self.monitor.active_node == self.ctx.path:
+                self.monitor.active_node = None

@@ -59,9 +59,11 @@ counts ``estop_resets``.
 
 from __future__ import annotations
 
+import inspect
 import math
 import statistics
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Iterable
 
@@ -107,9 +109,25 @@ LOAD_MASS_FACTOR = 2.0
 TOUCH_DISTANCE_M = 0.0005
 
 
+def _issuing_node() -> str:
+    """The tree path of the behaviour whose code is running (for a refused command's message)."""
+    frame = inspect.currentframe()
+    while frame is not None:
+        me = frame.f_locals.get("self")
+        path = getattr(me, "bt_path", None)
+        if isinstance(path, str):
+            return path
+        frame = frame.f_back
+    return "code outside the tree"
+
+
+class EstopResetRefused(RuntimeError):
+    """The task (code running inside a tick of the tree) tried to reset an emergency stop."""
+
+
 @dataclass
 class SafetyEvent:
-    kind: str  # 'estop', 'protective_stop', 'resume', 'compliance', 'compliance_end', 'reset'
+    kind: str  # 'estop', 'protective_stop', 'resume', 'compliance', 'compliance_end', 'reset', 'reset_refused'
     cause: str  # 'force', 'human_distance', 'collision', ...
     value: float
     limit: float
@@ -123,8 +141,9 @@ class SafetyEvent:
     def __str__(self) -> str:
         node = f" in {self.node}" if self.node else ""
         extra = f" ({self.detail})" if self.detail else ""
-        if self.cause == "collision":  # no limit to compare with: any such contact stops the arm
-            return f"{self.kind}: collision at t={self.sim_time_s:.3f} s{node}{extra}"
+        if self.cause in ("collision", "unguarded_command", "sensor", "person_unplaceable"):
+            # no limit to compare with: any such contact or fault stops the arm
+            return f"{self.kind}: {self.cause.replace('_', ' ')} at t={self.sim_time_s:.3f} s{node}{extra}"
         rel = "under" if self.cause == "human_distance" else "over"
         return (f"{self.kind}: {self.cause} {self.value:.3g} {rel} limit {self.limit:.3g} at "
                 f"t={self.sim_time_s:.3f} s{node}{extra}")
@@ -173,6 +192,12 @@ class SafetyMonitor:
         self.arm_toward_speed_mps = 0.0
         self.steps = 0
         self.estop_resets = 0
+        #: True while the tree is being ticked (the builder's pre- and post-tick handlers set it):
+        #: no emergency stop can be reset then.
+        self.tick_in_progress = False
+        self._scopes: list[str] = []
+        self._guarded: set[int] = set()
+        self.operator = None
         self._pairs: dict[tuple[int, int], tuple[float, float, list]] = {}
         self._ratio = 1.0
         self._handover_latch = False
@@ -207,7 +232,52 @@ class SafetyMonitor:
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
         self.query_distance_m = self.limits.full_speed_distance_m + 1.0
+        arm.command_gate = self._command_gate
+        op = getattr(plant.spec, "operator", None)
+        self.operator = None
+        if op is not None:
+            from .operator import ScriptedOperator
+
+            self.operator = ScriptedOperator(op)
+            plant.step_hooks.append(self.operator)
         return self
+
+    # -- the command path ------------------------------------------------------------------------
+    @contextmanager
+    def motion_scope(self, node: str):
+        """The Safety decorator's scope: motor commands issued inside it reach the arm (while no
+        emergency stop is latched); outside every scope the arm refuses them."""
+        self._scopes.append(node)
+        try:
+            yield
+        finally:
+            self._scopes.pop()
+
+    def guard_active(self, guard: object, active: bool) -> None:
+        """A Safety decorator starts (True) or stops (False) guarding a running motion."""
+        if active:
+            self._guarded.add(id(guard))
+        else:
+            self._guarded.discard(id(guard))
+
+    def _command_gate(self, what: str) -> str | None:
+        """The arm's gate (:attr:`Panda.command_gate`): None lets the command through.
+
+        During a tick a command passes only inside a Safety decorator's :meth:`motion_scope` and
+        while no emergency stop is latched. Between ticks (a guarded motion's reflex in a step hook,
+        such as the handover's release on the pull or the place's back-off on contact) it passes
+        while a Safety decorator guards a running motion. Anything else runs unwrapped: the command is
+        refused and an emergency stop latched, so the run ends at once with the node named."""
+        if self.tick_in_progress and self._scopes:
+            if self.estop is None:
+                return None
+            return f"{_issuing_node()}: {what} refused: an emergency stop is latched ({self.estop})"
+        if not self.tick_in_progress and self._guarded:
+            return None
+        why = (f"{_issuing_node()}: {what} refused: a motor command outside the safety layer (the node runs "
+               "without a Safety wrapper; a motion's kind must be registered with motion=True)")
+        self.latch("unguarded_command", 0.0, 0.0, why)
+        return why
 
     @property
     def estopped(self) -> bool:
@@ -662,18 +732,31 @@ class SafetyMonitor:
                 return f"still touching {self.body_label(b)}"
         return None
 
-    def reset(self) -> bool:
-        """Clear the latched stop if its cause is gone; True when no stop is latched afterwards."""
+    def acknowledge_estop(self, by: str = "operator") -> bool:
+        """The operator's reset of a latched emergency stop (see :mod:`bt_manip.safety.operator`).
+
+        True when no stop is latched afterwards. It takes effect only once the stop's cause is gone;
+        while it is there the press is refused (a ``reset_refused`` event with the reason). Raises
+        :class:`EstopResetRefused` when called while the tree is being ticked: the program that was
+        stopped cannot reset its own stop, only a person can, between ticks."""
+        if self.tick_in_progress:
+            raise EstopResetRefused(
+                f"acknowledge_estop called by {by} during a tick of the tree: an emergency stop is reset by "
+                "a person's deliberate action (the scene's operator, or run.acknowledge_estop() between "
+                "ticks), never by the task that was stopped")
         if self.estop is None:
             return True
+        ev = self.estop
         why = self.cause_present()
         if why is not None:
+            self._event("reset_refused", ev.cause, ev.value, ev.limit,
+                        f"{by} pressed reset, cause still present: {why}")
             return False
-        ev = self.estop
         self.estop = None
         self._estop_body = None
         self.estop_resets += 1
-        self._event("reset", ev.cause, ev.value, ev.limit, f"cleared the stop of t={ev.sim_time_s:.3f} s")
+        self._event("reset", ev.cause, ev.value, ev.limit,
+                    f"acknowledged by {by}; cleared the stop of t={ev.sim_time_s:.3f} s")
         self.plant.arm.release_halt()
         return True
 

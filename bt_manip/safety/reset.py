@@ -1,4 +1,8 @@
-"""``reset_estop``: wait until the cause of a latched emergency stop is gone, then clear it."""
+"""``reset_estop``: wait for the operator to acknowledge (reset) a latched emergency stop.
+
+The leaf cannot clear the stop itself: only a person's deliberate action does (the scene's
+``operator:``, or ``run.acknowledge_estop()`` between ticks; see :mod:`bt_manip.safety.operator`).
+"""
 
 from __future__ import annotations
 
@@ -10,41 +14,57 @@ from ..spec.base import NodeSpec
 
 
 class ResetEstopSpec(NodeSpec):
-    """Clear a latched emergency stop once its cause is gone, waiting up to ``timeout_s``."""
+    """Wait up to ``timeout_s`` for the operator to reset a latched emergency stop."""
 
-    timeout_s: float = Field(30.0, gt=0, le=3600, description="Sim time to wait for the cause to go (s).")
+    timeout_s: float = Field(30.0, gt=0, le=3600, description="Sim time to wait for the operator's reset (s).")
 
 
 class ResetEstop(Skill):
-    """Reset the emergency stop, only once its cause is gone.
+    """Wait until an operator has reset the latched emergency stop; never resets it itself.
 
-    SUCCESS when no stop is latched, or when the latched stop's cause is gone (the person is back
-    beyond the protective-stop distance, the wrist force is under ``max_force_n`` and the arm no
-    longer yields, the link no longer touches what it hit): the stop is cleared and the arm holds
-    where it is. FAILURE with ``ESTOP_NOT_CLEARED`` when the cause is still there after
-    ``timeout_s``. RUNNING while waiting. Not a motion: it moves nothing.
+    SUCCESS when no stop is latched (at once when none was), or as soon as the operator's reset
+    has cleared it; the arm holds where it is. The reset is the operator's: a scripted operator in
+    the scene (``operator: {acknowledge_after_s: ...}``) or ``run.acknowledge_estop()`` between
+    ticks, and it takes effect only once the stop's cause is gone. FAILURE with
+    ``ESTOP_NOT_CLEARED`` when the stop is still latched after ``timeout_s``; the message says why
+    (nobody acknowledged it, or the cause is still there). RUNNING while waiting. Not a motion: it
+    moves nothing.
 
-    A run whose tree resets a stop and then succeeds exits with code 0; the report lists the stop
-    and the reset among its safety events.
+    A run whose stop was reset and whose tree then succeeds exits with code 0; the report lists
+    the stop, the operator's reset (and any refused press) among its safety events.
     """
 
     def start(self) -> None:
         self.t0 = self.now()
         self.monitor = getattr(self.plant, "safety", None)
+        self.waiting_for = self.monitor.estop if self.monitor is not None else None
 
     def poll(self) -> Status:
         m = self.monitor
+        waited = self.now() - self.t0
         if m is None or not m.estopped:
-            self.feedback_message = "no emergency stop latched"
+            ev = self.waiting_for
+            if ev is None:
+                self.feedback_message = "no emergency stop latched"
+            else:
+                self.feedback_message = (f"the operator reset the {ev.cause} stop of t={ev.sim_time_s:.2f} s "
+                                         f"[waited {waited:.2f} s]")
             return Status.SUCCESS
         ev = m.estop
+        self.waiting_for = ev
         why = m.cause_present()
-        waited = self.now() - self.t0
-        if why is None and m.reset():
-            self.feedback_message = f"reset the {ev.cause} stop of t={ev.sim_time_s:.2f} s [waited {waited:.2f} s]"
-            return Status.SUCCESS
+        refused = [e for e in m.events if e.kind == "reset_refused" and e.sim_time_s >= self.t0]
         if waited > self.spec.timeout_s:
-            return self.fail("ESTOP_NOT_CLEARED", f"{ev.cause} stop still has its cause after "
-                             f"{self.spec.timeout_s:.1f} s: {why}")
-        self.feedback_message = f"waiting [{waited:.1f}/{self.spec.timeout_s:.1f} s: {why}]"
+            if why is None and not refused:
+                what = "no operator acknowledged it (the cause is gone)"
+            elif why is None:
+                what = f"{len(refused)} press(es) of reset refused while its cause was there; none since"
+            else:
+                what = f"the cause is still there: {why}"
+                if not refused:
+                    what += "; no operator acknowledged it"
+            return self.fail("ESTOP_NOT_CLEARED", f"{ev.cause} stop not reset after {self.spec.timeout_s:.1f} s: "
+                             f"{what}")
+        state = f"cause still there: {why}" if why is not None else "cause gone, waiting for the operator's reset"
+        self.feedback_message = f"waiting [{waited:.1f}/{self.spec.timeout_s:.1f} s: {state}]"
         return Status.RUNNING
