@@ -180,7 +180,7 @@ def push_runs(tmp: Path, seeds: list[int]) -> tuple[list[list], bool]:
             plugins: [{PLUGIN}]
             safety: {{max_force_n: 40, impedance: {preset}}}
             tree:
-              hold_for_handover: {{duration_s: 9}}
+              hold_for_handover: {{duration_s: 9, partner: pusher}}
             """))
         spec = bt_manip.load_task(hold)
         for seed in seeds:

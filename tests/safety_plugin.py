@@ -15,6 +15,8 @@ class HoldForHandoverSpec(NodeSpec):
 
     duration_s: float = Field(5.0, gt=0)
     move_m: float = Field(0.0, ge=0, description="Try to move the TCP this far up meanwhile (m).")
+    partner: str | None = Field(None, description="The person (a humans: entry) whose hand takes the object; "
+                                "none: the scene's handover_partner.")
 
 
 class HoldForHandover(Skill):
@@ -25,6 +27,7 @@ class HoldForHandover(Skill):
 
     def start(self) -> None:
         self.t0 = self.now()
+        self.plant.safety.set_handover_partner(self.spec.partner)
         self.plant.safety.handover_hold = True
         self.start_pos = self.plant.arm.tcp_pose()[0]
         if self.spec.move_m > 0:

@@ -92,7 +92,7 @@ humans:
       - {push: tcp, speed_mps: 0.15, depth_m: 0.12, force_rate_nps: 40, max_force_n: 120, hold_s: 2.0}
       - {walk_to_m: [2.5, -2.4], speed_mps: 1.2}
 """
-HOLD = "    - hold_for_handover: {duration_s: 9.0}\n"
+HOLD = "    - hold_for_handover: {duration_s: 9.0, partner: pusher}\n"
 
 
 def test_a_push_on_the_hand_holding_3_kg_is_still_felt_and_yielded_to(write_task):

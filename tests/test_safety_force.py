@@ -2,8 +2,8 @@
 
 The pushing hand of ``sim/table_cup_push.yaml`` pushes the robot's hand sideways with a force that
 rises while the robot does not give way. A test leaf holds the arm with the monitor's handover flag
-set (as the handover skill does), so the hand may come within the e-stop distance and force limits
-govern.
+set (as the handover skill does) and names the pusher as the handover partner, so their hand may
+come within the e-stop distance and force limits govern.
 """
 
 from __future__ import annotations
@@ -22,14 +22,15 @@ from .safety_helpers import PICK, StepProbe, indent, yield_along_push
 PLUGIN = ROOT / "tests" / "safety_plugin.py"
 
 
-def hold_task(write_task, safety: str, duration_s: float = 9.0, move_m: float = 0.0, name="hold.yaml"):
+def hold_task(write_task, safety: str, duration_s: float = 9.0, move_m: float = 0.0, name="hold.yaml",
+              partner: str = "pusher"):
     return write_task(textwrap.dedent(f"""\
         task: hold
         scene: {SIM}/table_cup.yaml
         plugins: [{PLUGIN}]
         safety: {safety}
         tree:
-          hold_for_handover: {{duration_s: {duration_s}, move_m: {move_m}}}
+          hold_for_handover: {{duration_s: {duration_s}, move_m: {move_m}, partner: {partner}}}
         """), name=name)
 
 
@@ -77,7 +78,7 @@ def test_force_estop_within_one_physics_step_of_the_filtered_crossing(write_task
 
 def test_handover_hold_keeps_the_arm_still_even_when_a_move_is_commanded(write_task):
     probe = StepProbe()
-    r = run_task(bt_manip.load_task(hold_task(write_task, "{}", duration_s=1.0, move_m=0.05)), seed=0,
+    r = run_task(bt_manip.load_task(hold_task(write_task, "{}", duration_s=1.0, move_m=0.05, partner="null")), seed=0,
                  observers=[probe])
     assert r["exit_code"] == 0
     held = [row for row in probe.rows if row["hold"]]

@@ -95,8 +95,12 @@ class WristSensor:
         #: Weight (N) of a held object that :attr:`force` leaves out; the safety monitor sets it
         #: from the object model while the object hangs in the fingers.
         self.payload_n = 0.0
+        #: Readings taken so far: the safety monitor checks that it grows at every physics step
+        #: (a sensor that stops updating is a fault, not a quiet wrist).
+        self.readings = 0
 
     def update(self) -> None:
+        self.readings += 1
         self.raw = self.arm.wrench_raw()
         if self.noise_n > 0:
             n = self.rng.normal(0.0, 1.0, 6) * self.noise_n

@@ -105,6 +105,8 @@ REFRESH_S = 0.1
 SENSED_LINKS = frozenset({HAND_LINK, FINGER_JOINTS[0], FINGER_JOINTS[1], TCP_LINK})
 #: The impedance law's virtual mass is at least this multiple of the held object's mass.
 LOAD_MASS_FACTOR = 2.0
+#: A wrist sensor that gives no new reading at this many physics steps in a row has stopped.
+SENSOR_MISSED_STEPS = 2
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
 
@@ -206,6 +208,14 @@ class SafetyMonitor:
         self._stop_cause = "human_distance"
         self._estop_body: int | None = None
         self._nearest = ""
+        self._nearest_other = ""
+        self._wrist_seen = -1
+        self._wrist_missed = 0
+        self._last_other: float | None = None
+        self._last_partner: float | None = None
+        #: Distance (m) from the nearest person other than the handover partner's hand; None
+        #: when nobody else is in range.
+        self.bystander_distance_m: float | None = None
         self._weights: deque[float] = deque(maxlen=5)
         self._robot_pts: tuple = ()  # the robot's contact points of the current step
 
@@ -232,6 +242,7 @@ class SafetyMonitor:
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
         self.query_distance_m = self.limits.full_speed_distance_m + 1.0
+        self.set_handover_partner(None)
         arm.command_gate = self._command_gate
         op = getattr(plant.spec, "operator", None)
         self.operator = None
@@ -240,7 +251,23 @@ class SafetyMonitor:
 
             self.operator = ScriptedOperator(op)
             plant.step_hooks.append(self.operator)
+        self.prime()
         return self
+
+    def set_handover_partner(self, name: str | None) -> None:
+        """Who the handover exception is for: the hand and forearm of the person named (a ``humans:``
+        entry; the forearm follows the hand to the gripper), or with None the scene's
+        ``handover_partner``'s hand. Everyone else, and the rest of the partner's body, keeps every rule."""
+        plant = self.plant
+        if name is None:
+            partner = getattr(plant, "partner", None)
+            self.partner_bodies = frozenset({partner.body}) if partner is not None else frozenset()
+            return
+        for h in getattr(plant, "humans", None) or []:
+            if h.spec.name == name:
+                self.partner_bodies = frozenset({h.hand, h.fore})
+                return
+        raise KeyError(f"no person named '{name}' in the scene")
 
     # -- the command path ------------------------------------------------------------------------
     @contextmanager
@@ -341,9 +368,16 @@ class SafetyMonitor:
 
     # -- per step ------------------------------------------------------------------------------
     def __call__(self, plant: "Plant") -> None:
-        arm = plant.arm
-        dt = plant.dt
+        self._update(plant, plant.dt)
         self.steps += 1
+
+    def prime(self) -> None:
+        """Measure the present state without a physics step (at attach): the first tick sees the
+        same data as every later one (a distance, a force), not 'nothing measured yet'."""
+        self._update(self.plant, 0.0)
+
+    def _update(self, plant: "Plant", dt: float) -> None:
+        arm = plant.arm
         v = arm.tcp_velocity()
         speed = math.sqrt(v.dot(v))  # np.linalg.norm(v) bit for bit (sqrt of the dot), at a fifth of its cost
         self.tcp_speed_mps = speed
@@ -357,8 +391,13 @@ class SafetyMonitor:
         self.held_body = held
         load_kg = self._payload_kg(plant, held) if held is not None else 0.0
         self._fit_impedance(plant, load_kg)
+        self._sensor_rules(plant, dt)
         force = self._external_force(plant, held, load_kg)
         fn = math.sqrt(force.dot(force))  # np.linalg.norm(force), bit for bit
+        if not math.isfinite(fn):  # a broken reading is the worst case: stop, and yield to nothing
+            self.latch("sensor", 0.0, 0.0, f"wrist force reading is not finite ({fn})")
+            force = np.zeros(3)
+            fn = math.inf
         self.external_force = force
         self.force_n = fn
         self.peak_force_n = max(self.peak_force_n, fn)
@@ -374,8 +413,11 @@ class SafetyMonitor:
         exempt = self._handover_state(d, speed)
         self._collision_rules(plant, held, exempt, robot_pts)
         limit = self.speed_limit(d)
-        if d is not None and d < self.limits.estop_distance_m and not exempt:
-            self.latch("human_distance", d, self.limits.estop_distance_m, self._nearest)
+        # The distance e-stop: under the handover exception it gives way for the partner's hand
+        # only; everyone else (a bystander) keeps it.
+        d_rule, who = (self.bystander_distance_m, self._nearest_other) if exempt else (d, self._nearest)
+        if d_rule is not None and d_rule < self.limits.estop_distance_m:
+            self.latch("human_distance", d_rule, self.limits.estop_distance_m, who)
 
         # The cap the arm is commanded with: the limit ahead, under the tracking margin, shared
         # out so that no link moves toward the person faster than the TCP limit.
@@ -416,6 +458,20 @@ class SafetyMonitor:
             if toward > link_limit + VIOLATION_TOL_MPS and not arm.impedance.active:
                 self.link_speed_violation_steps += 1
         self._protective_accounting(d, limit, cap, dt)
+
+    def _sensor_rules(self, plant: "Plant", dt: float) -> None:
+        """The wrist sensor must give a new reading at every physics step: one that misses
+        SENSOR_MISSED_STEPS steps in a row has stopped, and the monitor would be blind to force."""
+        if dt <= 0.0:
+            self._wrist_seen = plant.wrist.readings
+            return
+        n = plant.wrist.readings
+        self._wrist_missed = self._wrist_missed + 1 if n == self._wrist_seen else 0
+        self._wrist_seen = n
+        if self._wrist_missed >= SENSOR_MISSED_STEPS:
+            self.latch("sensor", self._wrist_missed, SENSOR_MISSED_STEPS,
+                       f"the wrist force/torque sensor gave no new reading for {self._wrist_missed} physics steps "
+                       f"({self._wrist_missed * dt * 1000:.1f} ms)")
 
     # -- measurements --------------------------------------------------------------------------
     def _payload_kg(self, plant: "Plant", body: int) -> float:
@@ -498,19 +554,34 @@ class SafetyMonitor:
 
         Each (person part, robot or held object) pair keeps its last measured distance; its lower
         bound shrinks at the fastest speed people and robot can close. A pair is measured again
-        when its bound could make it the nearest, or every REFRESH_S; pairs known to be beyond the
-        sensing range are not measured at all. Queries reach NEAR_BAND_M beyond the last nearest
-        distance (a pair farther than that cannot be the nearest within one step), which keeps
-        them short (pybullet's cost grows with the link pairs in range). Returns the distance (None
-        when nobody is within the sensing range) and the closest points of each measured pair.
+        when its bound could make it the nearest of its group, or every REFRESH_S; pairs known to
+        be beyond the sensing range are not measured at all. Queries reach NEAR_BAND_M beyond the
+        group's last nearest distance (a pair farther than that cannot be the nearest within one
+        step), which keeps them short (pybullet's cost grows with the link pairs in range). The
+        groups: the handover partner's hand, and everyone else (:attr:`bystander_distance_m`;
+        the handover exception is for the partner only).
+
+        Fail safe: a query that returns nothing is checked against the bodies' bounding boxes
+        (:meth:`_confirm_far`); a person it cannot place (a position or distance that is not
+        finite, or no answer where one must be) latches an emergency stop and counts as touching.
+        Returns the distance (None when nobody is within the sensing range) and the closest
+        points of each measured pair.
         """
         humans = plant.human_body_ids
+        self.bystander_distance_m = None
         if not humans:
             return None, []
         t = plant.sim_time
+        c = plant.client
+        for hb in humans:
+            pos = p.getBasePositionAndOrientation(hb, physicsClientId=c)[0]
+            if not (math.isfinite(pos[0]) and math.isfinite(pos[1]) and math.isfinite(pos[2])):
+                return self._unplaceable(f"cannot place {self.body_label(hb)}: its position is "
+                                         f"({pos[0]:.3g}, {pos[1]:.3g}, {pos[2]:.3g})")
         q_max = self.query_distance_m
-        last = self.human_distance_m
-        q = q_max if last is None else min(q_max, last + NEAR_BAND_M)
+        partner = self.partner_bodies
+        last = {0: self._last_other, 1: self._last_partner}
+        q_of = {g: q_max if v is None else min(q_max, v + NEAR_BAND_M) for g, v in last.items()}
         vb = self.human_max_speed_mps + ROBOT_POINT_SPEED_BOUND_MPS
         robot_side = [plant.robot] + ([held] if held is not None else [])
         cands = []
@@ -520,29 +591,81 @@ class SafetyMonitor:
                 lb = -math.inf if rec is None else rec[0] - vb * (t - rec[1])
                 cands.append((lb, hb, rb, rec))
         cands.sort(key=lambda c: c[0])
-        best = math.inf
+        best = {0: math.inf, 1: math.inf}
+        near = {0: None, 1: None}
         pts_all: list = []
-        nearest = None
         for lb, hb, rb, rec in cands:
+            g = 1 if hb in partner else 0
+            q = q_of[g]
             stale = rec is None or t - rec[1] >= REFRESH_S
-            if not stale and (lb >= q or lb > best):
-                if rec[2] and lb <= best + NEAR_BAND_M:
+            if not stale and (lb >= q or lb > best[g]):
+                if rec[2] and lb <= min(best.values()) + NEAR_BAND_M:
                     pts_all.append((rb, rec[2]))
                 continue
-            pts = p.getClosestPoints(hb, rb, q, physicsClientId=plant.client)
+            pts = p.getClosestPoints(hb, rb, q, physicsClientId=c)
+            if not pts:
+                why = self._confirm_far(plant, hb, rb, q)
+                if why is not None:
+                    return self._unplaceable(why)
             dist = min((pt[8] for pt in pts), default=q)  # nothing in range: at least q away
+            if not math.isfinite(dist):
+                return self._unplaceable(f"the distance from {self.body_label(hb)} to the robot is {dist}")
             self._pairs[(hb, rb)] = (dist, t, pts)
             if pts:
                 pts_all.append((rb, pts))
-                if dist < best:
-                    best = dist
-                    nearest = min(pts, key=lambda pt: pt[8])
-        if best >= q_max:
+                if dist < best[g]:
+                    best[g] = dist
+                    near[g] = min(pts, key=lambda pt: pt[8])
+        self._last_other = None if best[0] >= q_max else max(0.0, float(best[0]))
+        self._last_partner = None if best[1] >= q_max else max(0.0, float(best[1]))
+        self.bystander_distance_m = self._last_other
+        if near[0] is not None:
+            self._nearest_other = self._pair_label(plant, near[0])
+        g = 0 if best[0] <= best[1] else 1
+        if best[g] >= q_max:
             return None, []
-        if nearest is not None:
-            link = self.link_names.get(nearest[4], str(nearest[4])) if nearest[2] == plant.robot else self.body_label(nearest[2])
-            self._nearest = f"{self.body_label(nearest[1], nearest[3])} to {link}"
-        return max(0.0, float(best)), pts_all
+        if near[g] is not None:
+            self._nearest = self._pair_label(plant, near[g])
+        return max(0.0, float(best[g])), pts_all
+
+    def _pair_label(self, plant: "Plant", pt) -> str:
+        link = self.link_names.get(pt[4], str(pt[4])) if pt[2] == plant.robot else self.body_label(pt[2])
+        return f"{self.body_label(pt[1], pt[3])} to {link}"
+
+    def _aabb(self, plant: "Plant", body: int) -> tuple[np.ndarray, np.ndarray]:
+        c = plant.client
+        boxes = [p.getAABB(body, j, physicsClientId=c) for j in range(-1, p.getNumJoints(body, physicsClientId=c))]
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        return lo, hi
+
+    def _confirm_far(self, plant: "Plant", hb: int, rb: int, q: float) -> str | None:
+        """A distance query that returned nothing says 'beyond q'. Believe it only when the two
+        bodies' bounding boxes agree: their gap is at least q, or a query out to the farthest the
+        two boxes' points can be from each other finds the pair beyond q. None when confirmed,
+        else why the person cannot be placed."""
+        (lo1, hi1), (lo2, hi2) = self._aabb(plant, hb), self._aabb(plant, rb)
+        if not (np.isfinite(lo1).all() and np.isfinite(hi1).all()):
+            return f"cannot place {self.body_label(hb)}: its bounding box is not finite"
+        gap = np.maximum(0.0, np.maximum(lo1 - hi2, lo2 - hi1))
+        if float(np.linalg.norm(gap)) >= q:
+            return None
+        span = np.maximum(hi1, hi2) - np.minimum(lo1, lo2)
+        reach = float(np.linalg.norm(span)) + 0.05  # no two points of the boxes are farther apart
+        pts = p.getClosestPoints(hb, rb, reach, physicsClientId=plant.client)
+        dist = min((pt[8] for pt in pts), default=math.nan)
+        if math.isfinite(dist) and dist >= q - 1e-6:
+            return None
+        return (f"cannot place {self.body_label(hb)}: the distance query returned nothing within {q:.2f} m "
+                f"while its bounding box is {float(np.linalg.norm(gap)):.2f} m from {self.body_label(rb) if rb != plant.robot else 'the robot'}'s")
+
+    def _unplaceable(self, why: str) -> tuple[float, list]:
+        """A person the monitor cannot place is treated as touching the robot: an emergency stop."""
+        self.latch("person_unplaceable", 0.0, 0.0, why)
+        self._nearest = why
+        self._last_other = 0.0
+        self.bystander_distance_m = 0.0
+        return 0.0, []
 
     def _toward_speed(self, plant: "Plant", link_pts: list, held: int | None) -> float:
         """Fastest speed (m/s) at which a robot point moves toward the nearest part of a person.
@@ -625,7 +748,7 @@ class SafetyMonitor:
         """Is the distance e-stop suspended by the handover exception at this step?"""
         if self.handover_hold:
             self._handover_latch = True
-        elif self._handover_latch and (d is None or d >= self.limits.estop_distance_m):
+        elif self._handover_latch and (self._last_partner is None or self._last_partner >= self.limits.estop_distance_m):
             self._handover_latch = False
         if not (self.handover_hold or self._handover_latch):
             return False
@@ -662,8 +785,8 @@ class SafetyMonitor:
                 humans = set(plant.human_body_ids)
             if body in allowed or (body in surfaces and pt[3] in SENSED_LINKS):
                 continue
-            if exempt and body in humans and pt[3] in SENSED_LINKS:
-                continue  # a handover: the person's hand on the hand, where the wrist senses force
+            if exempt and body in self.partner_bodies and pt[3] in SENSED_LINKS:
+                continue  # a handover: the partner's hand on the hand, where the wrist senses force
             hits[(pt[3], body)] = hits.get((pt[3], body), 0.0) + float(pt[9])
         if hits:
             (link, body), force = max(hits.items(), key=lambda kv: kv[1])
