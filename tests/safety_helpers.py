@@ -38,7 +38,7 @@ class StepProbe:
             "offset": plant.arm.impedance.x.copy(), "tcp": plant.arm.tcp_pose()[0],
             "fingers": plant.arm.finger_forces(), "hold": m.handover_hold,
             "raw_z": float(plant.wrist.filtered[2] - plant.wrist.tare[2]),
-            "F": m.external_force.copy(),
+            "F": m.external_force.copy(), "bystander_d": m.bystander_distance_m,
         })
 
     def on_tick(self, run) -> None:

@@ -238,6 +238,9 @@ class SafetyMonitor:
         self.link_names = arm.link_names()
         # Objects the robot may hold: the scene's objects that perception can see.
         self._object_bodies = {o.body for o in plant.objects.values() if getattr(o.spec, "perceived", True)}
+        from ..plant.scene import CATEGORY_MODELS
+
+        self._containers = {o.body for o in plant.objects.values() if CATEGORY_MODELS.get(o.category) == "container"}
         humans = getattr(plant, "humans", []) or []
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
@@ -460,8 +463,13 @@ class SafetyMonitor:
         self._protective_accounting(d, limit, cap, dt)
 
     def _sensor_rules(self, plant: "Plant", dt: float) -> None:
-        """The wrist sensor must give a new reading at every physics step: one that misses
-        SENSOR_MISSED_STEPS steps in a row has stopped, and the monitor would be blind to force."""
+        """The wrist sensor must give a new, finite reading at every physics step: one that misses
+        SENSOR_MISSED_STEPS steps in a row has stopped, and the monitor would be blind to force; a
+        raw reading that is not finite is a broken sensor (an emergency stop at that step)."""
+        raw = plant.wrist.raw
+        if not (math.isfinite(raw[0]) and math.isfinite(raw[1]) and math.isfinite(raw[2])):
+            # The running median would hide a few broken readings: the raw one is checked itself.
+            self.latch("sensor", 0.0, 0.0, f"wrist force reading is not finite (raw {list(map(float, raw[:3]))})")
         if dt <= 0.0:
             self._wrist_seen = plant.wrist.readings
             return
@@ -574,7 +582,10 @@ class SafetyMonitor:
         t = plant.sim_time
         c = plant.client
         for hb in humans:
-            pos = p.getBasePositionAndOrientation(hb, physicsClientId=c)[0]
+            try:
+                pos = p.getBasePositionAndOrientation(hb, physicsClientId=c)[0]
+            except p.error:
+                return self._unplaceable(f"cannot place {self.body_label(hb)}: its body is gone from the simulation")
             if not (math.isfinite(pos[0]) and math.isfinite(pos[1]) and math.isfinite(pos[2])):
                 return self._unplaceable(f"cannot place {self.body_label(hb)}: its position is "
                                          f"({pos[0]:.3g}, {pos[1]:.3g}, {pos[2]:.3g})")
@@ -792,7 +803,35 @@ class SafetyMonitor:
             (link, body), force = max(hits.items(), key=lambda kv: kv[1])
             name = self.link_names.get(link, str(link))
             self._estop_body = body
+            self._estop_toucher = plant.robot
             self.latch("collision", force, 0.0, f"{name} touched {self.body_label(body)}, normal force {force:.1f} N")
+            return
+        if held is not None:
+            self._held_collision_rules(plant, held, exempt)
+
+    def _held_collision_rules(self, plant: "Plant", held: int, exempt: bool) -> None:
+        """What the arm carries counts as the arm: the held object may touch the robot, the table
+        and the floor, containers (place targets) and the active motion's grasp targets; anything
+        else (another object, an obstacle, a person but the handover partner's hand during the
+        exchange) is a collision naming the pair."""
+        c = plant.client
+        fixtures = {plant.table, plant.plane, plant.robot}
+        hits: dict[int, float] = {}
+        for pt in p.getContactPoints(bodyA=held, physicsClientId=c):
+            body = pt[2]
+            if body in fixtures or body in self.grasp_targets or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
+                continue
+            if body in self._containers:
+                continue
+            if exempt and body in self.partner_bodies:
+                continue
+            hits[body] = hits.get(body, 0.0) + float(pt[9])
+        if hits:
+            body, force = max(hits.items(), key=lambda kv: kv[1])
+            self._estop_body = body
+            self._estop_toucher = held
+            self.latch("collision", force, 0.0, f"{self.body_label(held)} (held) touched {self.body_label(body)}, "
+                       f"normal force {force:.1f} N")
 
     def _protective_accounting(self, d: float | None, limit: float, cap: float, dt: float) -> None:
         arm = self.plant.arm
@@ -851,7 +890,8 @@ class SafetyMonitor:
                 return f"person at {d:.3f} m (must be beyond {lim.protective_stop_distance_m:.2f} m)"
         elif ev.cause == "collision":
             b = self._estop_body
-            if b is not None and p.getContactPoints(bodyA=self.plant.robot, bodyB=b, physicsClientId=self.plant.client):
+            a = getattr(self, "_estop_toucher", self.plant.robot)
+            if b is not None and p.getContactPoints(bodyA=a, bodyB=b, physicsClientId=self.plant.client):
                 return f"still touching {self.body_label(b)}"
         return None
 
@@ -860,13 +900,16 @@ class SafetyMonitor:
 
         True when no stop is latched afterwards. It takes effect only once the stop's cause is gone;
         while it is there the press is refused (a ``reset_refused`` event with the reason). Raises
-        :class:`EstopResetRefused` when called while the tree is being ticked: the program that was
-        stopped cannot reset its own stop, only a person can, between ticks."""
+        :class:`EstopResetRefused` (after a ``reset_refused`` event naming the node) when called while
+        the tree is being ticked: the program that was stopped cannot reset its own stop, only a
+        person can, between ticks."""
         if self.tick_in_progress:
-            raise EstopResetRefused(
-                f"acknowledge_estop called by {by} during a tick of the tree: an emergency stop is reset by "
-                "a person's deliberate action (the scene's operator, or run.acknowledge_estop() between "
-                "ticks), never by the task that was stopped")
+            why = (f"acknowledge_estop called by {by} from {_issuing_node()} during a tick of the tree: an "
+                   "emergency stop is reset by a person's deliberate action (the scene's operator, or "
+                   "run.acknowledge_estop() between ticks), never by the task that was stopped")
+            if self.estop is not None:
+                self._event("reset_refused", self.estop.cause, self.estop.value, self.estop.limit, why)
+            raise EstopResetRefused(why)
         if self.estop is None:
             return True
         ev = self.estop
