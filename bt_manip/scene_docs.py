@@ -44,6 +44,7 @@ SECTIONS: dict[str, tuple[type, tuple[str, ...] | None]] = {
     "human": (HumanSpec, None),
     "path_step": (PathStep, None),
     "obstacle": (ObstacleSpec, None),
+    "operator": (sc.OperatorSpec, None),
 }
 
 #: Ranges that the models' validators check rather than the field constraints, by (model, field).
@@ -59,6 +60,7 @@ VALIDATOR_RANGES: dict[tuple[str, str], str] = {
     ("BoxObject", "size_m"): "each in (0.005, 0.6]",
     ("UrdfObject", "mass_kg"): "(0, 20]; a range: low <= high",
     ("HandoverPartnerSpec", "delay_s"): "[0, 30]; a range: low <= high",
+    ("OperatorSpec", "acknowledge_estop_at_s"): "each in [0, 36000]",
     ("HandoverPartnerSpec", "pull_force_n"): "(0, 100]; a range: low <= high",
     ("HandoverPartnerSpec", "ramp_s"): "(0, 10]; a range: low <= high",
     ("HandoverPartnerSpec", "pull_direction"): "not (0, 0, 0); normalised",

@@ -127,6 +127,10 @@ PROBES = {
     ("CameraSpec", "vertical_fov_deg"): (("camera", "vertical_fov_deg"), [149.0], [150.0, 5.0]),
     ("CameraSpec", "target_m"): (("camera", "target_m"), [[0.5, 0.0, 0.6]], [[0.95, 0.0, 1.45]]),
     ("CameraSpec", "up"): (("camera", "up"), [[1.0, 0.0, 0.0]], [[0.5, 0.0, 0.82]]),
+    ("OperatorSpec", "acknowledge_estop_at_s"): (("operator",), [{"acknowledge_estop_at_s": [0.0, 36000.0]}],
+                                                 [{"acknowledge_estop_at_s": [-0.1]},
+                                                  {"acknowledge_estop_at_s": [36000.1]},
+                                                  {"acknowledge_estop_at_s": [math.nan]}]),
 }
 
 

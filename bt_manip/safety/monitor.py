@@ -10,7 +10,9 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    wrist reads as force, must not drive the yield).
 2. **Collision.** Contact of any robot link with anything but the grasp target and the held object,
    or of a link other than the hand and fingers with the surface either rests on: a latched
-   emergency stop naming the link, the body and the force.
+   emergency stop naming the link, the body and the force. What the arm carries counts as the
+   arm: the held object touching anything but the robot, the table, the floor, a container or the
+   grasp target is a collision naming the object and what it touched.
 3. **Speed & separation.** ``d`` is the distance from the nearest part of any person to the nearest
    part of the robot or what it carries. The TCP speed limit is the robot's limit for d >= 2.0 m,
    min(0.25, 0.5 (d - 0.3) / 1.7) m/s from 2.0 m down to 0.3 m, and 0 (a protective stop that
@@ -21,12 +23,26 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    the limit at the distance the person could have closed to by the time the arm has slowed down
    (person at ``human_speed_mps``), and 5 % under it to absorb tracking overshoot.
 4. **Handover.** From the moment ``handover_hold`` is set (the handover skill holds the arm still
-   and waits for the pull) until the person's hand is back beyond the e-stop distance after the
-   release, the arm's speed cap is zero, the distance e-stop gives way to the force rules and a
-   person may touch the hand and fingers (not the arm). The hand that has just taken the object is
-   expected at the gripper: once the hold flag is cleared the arm, still held, is in a protective
-   stop for it (the back-off waits), not in a latched e-stop. If the arm moves anyway (TCP faster
-   than 2 cm/s without yielding to a force), rule 3 applies in full.
+   and waits for the pull) until the partner's hand is back beyond the e-stop distance after the
+   release, the arm's speed cap is zero, the distance e-stop gives way to the force rules for the
+   partner's hand (the scene's ``handover_partner``, or the person :meth:`set_handover_partner`
+   names) and that hand may touch the robot's hand and fingers (not the arm). Everyone else, a
+   bystander, keeps every rule: within the e-stop distance of the robot, a latched stop. The
+   partner's hand that has just taken the object is expected at the gripper: once the hold flag
+   is cleared the arm, still held, is in a protective stop for it (the back-off waits), not in a
+   latched e-stop. If the arm moves anyway (TCP faster than 2 cm/s without yielding to a force),
+   rule 3 applies in full.
+5. **Fail safe.** What the monitor cannot measure is the worst case, never 'clear': a wrist reading
+   that is not finite (raw or filtered), a wrist sensor that gives no new reading for
+   SENSOR_MISSED_STEPS steps, a person at a position that is not finite, or whose distance query
+   answers nothing where the bounding boxes say an answer must be, each latch an emergency stop
+   (a person who cannot be placed counts as touching). The monitor measures once when it is
+   attached (:meth:`prime`), so the first tick has the same data as every later one.
+
+The command path: once the monitor is attached the arm takes motor commands (``move_to``,
+``move_joints``, ``set_gripper``) only from inside a Safety decorator (:meth:`motion_scope` during a
+tick; between ticks, a guarded motion's step-level reflex while its decorator is active). Any other
+command is refused and latches an emergency stop (cause ``unguarded_command``) naming the node.
 
 Violation counts (the report's ``speed_violation_steps``, ``link_speed_violation_steps``): a step
 counts when the TCP, or a point of a link or of the held object moving toward a person, is faster
@@ -51,10 +67,11 @@ change at one step to the TCP speed falling below 95 % of its value, 2 physics s
 240 Hz); stopping at the 2.0 m/s^2 stop deceleration, from 0.25 m/s in 0.12 s over 14 mm, from
 0.5 m/s in 0.25 s over 60 mm, i.e. T_s(v) = v / 2.0 m/s^2 and S_s(v) = v^2 / (2 x 2.0 m/s^2).
 
-Resetting: :meth:`SafetyMonitor.reset` clears a latched stop once its cause is gone. A run whose
-tree resets an emergency stop and then succeeds ends with exit code 0: no stop is latched at the
-end. The report's ``safety`` block still lists the stop and its reset among the events, and
-counts ``estop_resets``.
+Resetting: only the operator resets a latched stop (:meth:`acknowledge_estop`, called by the
+scene's scripted operator or ``run.acknowledge_estop()`` between ticks; refused inside a tick), and
+only once its cause is gone. A run whose stop was reset and whose tree then succeeds ends with exit
+code 0: no stop is latched at the end. The report's ``safety`` block still lists the stop, the
+refused presses and the reset among the events, and counts ``estop_resets``.
 """
 
 from __future__ import annotations
