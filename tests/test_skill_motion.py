@@ -148,11 +148,12 @@ class _StartOverTheTray:
 
     def on_start(self, run):
         plant, arm = run.plant, run.plant.arm
-        move = arm.move_joints(self.Q, speed_frac=0.5)
-        for _ in range(3000):
-            plant.step()
-            if move["state"] != "running":
-                break
+        with plant.safety.motion_scope("test set-up"):  # the arm takes commands only in a scope
+            move = arm.move_joints(self.Q, speed_frac=0.5)
+            for _ in range(3000):
+                plant.step()
+                if move["state"] != "running":
+                    break
         assert move["state"] == "done"
         self.z0 = float(arm.tcp_pose()[0][2])
         plant.step_hooks.append(lambda *a: self.z.append(float(arm.tcp_pose()[0][2])))

@@ -270,9 +270,10 @@ def test_forearm_landing_on_the_table_is_a_collision_estop(write_task):
     assert np.linalg.norm(np.subtract(b["position_m"][:2], b["initial_position_m"][:2])) < 0.005
 
 
-def test_transport_slipped_when_the_cup_catches_on_an_unseen_rail(write_task):
+def test_transport_stops_when_the_held_cup_catches_on_an_unseen_rail(write_task):
     """Carried low toward the robot, the cup's bottom catches on a 4 cm rail the camera does not know
-    of: it turns about the finger contacts and is pulled out of the grip, below the force limit."""
+    of. What the arm carries counts as the arm: the held cup touching the rail is a collision, an
+    e-stop naming the pair, before the cup is pulled out of the grip (it stays in the fingers)."""
     s = scene(write_task, CUP % (0.5, 0.1),
               extra="obstacles: [{name: rail, center_m: [0.35, 0.1, 0.645], size_m: [0.02, 0.3, 0.04]}]\n")
     r = run_task(task(write_task, s, PICK, """\
@@ -280,11 +281,11 @@ def test_transport_slipped_when_the_cup_catches_on_an_unseen_rail(write_task):
         - lift: {height_m: 0.03}
         - transport: {grasp: "{grasp}", position_m: [0.25, 0.1], carry_height_m: 0.0, hover_m: 0.0}
         """))
-    assert r["exit_code"] == 1 and r["failure"]["reason"] == "SLIPPED", r["failure"]
-    assert r["failure"]["kind"] == "transport"
-    assert r["failure"]["message"] == "cup left the fingers during transport"
-    assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 50  # felt, but under the limit
-    cup = r["objects"]["cup"]  # left behind at the rail, far from the target
+    assert r["exit_code"] == 3 and r["failure"]["reason"] == "ESTOP", r["failure"]
+    assert r["failure"]["node"].endswith("transport")
+    ev = next(e for e in r["safety"]["events"] if e["kind"] == "estop")
+    assert ev["cause"] == "collision" and ev["detail"].startswith("cup (held) touched rail, normal force ")
+    cup = r["objects"]["cup"]  # stopped at the rail, far from the target
     assert cup["position_m"][0] > 0.34 and cup["position_m"][0] - 0.25 > 0.08
 
 

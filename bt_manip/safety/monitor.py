@@ -293,7 +293,8 @@ class SafetyMonitor:
     @contextmanager
     def motion_scope(self, node: str):
         """The Safety decorator's scope: motor commands issued inside it reach the arm (while no
-        emergency stop is latched); outside every scope the arm refuses them."""
+        emergency stop is latched); outside every scope the arm refuses them. Scripts that drive
+        the arm outside a tree (a test's set-up in an observer's ``on_start``) use it too."""
         self._scopes.append(node)
         try:
             yield
@@ -310,12 +311,13 @@ class SafetyMonitor:
     def _command_gate(self, what: str) -> str | None:
         """The arm's gate (:attr:`Panda.command_gate`): None lets the command through.
 
-        During a tick a command passes only inside a Safety decorator's :meth:`motion_scope` and
+        A command passes inside a :meth:`motion_scope` (a Safety decorator's, during a tick; or a
+        script's set-up before the run, which the monitor supervises at every step all the same)
         while no emergency stop is latched. Between ticks (a guarded motion's reflex in a step hook,
         such as the handover's release on the pull or the place's back-off on contact) it passes
         while a Safety decorator guards a running motion. Anything else runs unwrapped: the command is
         refused and an emergency stop latched, so the run ends at once with the node named."""
-        if self.tick_in_progress and self._scopes:
+        if self._scopes:
             if self.estop is None:
                 return None
             return f"{_issuing_node()}: {what} refused: an emergency stop is latched ({self.estop})"
