@@ -124,6 +124,9 @@ SENSED_LINKS = frozenset({HAND_LINK, FINGER_JOINTS[0], FINGER_JOINTS[1], TCP_LIN
 LOAD_MASS_FACTOR = 2.0
 #: A wrist sensor that gives no new reading at this many physics steps in a row has stopped.
 SENSOR_MISSED_STEPS = 2
+#: A contact on the held object whose normal (from the other body) points up more than this
+#: (z component) is a support from below, where the object is set down.
+SUPPORT_NORMAL_Z = 0.7
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
 
@@ -830,18 +833,20 @@ class SafetyMonitor:
 
     def _held_collision_rules(self, plant: "Plant", held: int, exempt: bool) -> None:
         """What the arm carries counts as the arm: the held object may touch the robot, the table
-        and the floor, containers (place targets) and the active motion's grasp targets; anything
-        else (another object, an obstacle, a person but the handover partner's hand during the
-        exchange) is a collision naming the pair."""
+        and the floor, containers (place targets), the active motion's grasp targets, and anything
+        it is set down on (a contact from below: setting down is a contact motion, and the force
+        rules govern it); anything else (another object or an obstacle from the side, a person but
+        the handover partner's hand during the exchange) is a collision naming the pair."""
         c = plant.client
         fixtures = {plant.table, plant.plane, plant.robot}
+        humans = set(plant.human_body_ids)
         hits: dict[int, float] = {}
         for pt in p.getContactPoints(bodyA=held, physicsClientId=c):
             body = pt[2]
             if body in fixtures or body in self.grasp_targets or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
                 continue
-            if body in self._containers:
-                continue
+            if body in self._containers or (pt[7][2] > SUPPORT_NORMAL_Z and body not in humans):
+                continue  # a place target, or a support from below (a place's contact: force rules govern)
             if exempt and body in self.partner_bodies:
                 continue
             hits[body] = hits.get(body, 0.0) + float(pt[9])
