@@ -184,6 +184,9 @@ class SafetyMonitor:
         #: Current distance (m) from the nearest person to the robot; None when nobody is within
         #: the sensing range (:attr:`query_distance_m`) or there are no people.
         self.human_distance_m: float | None = None
+        #: True once the separation has been measured (at :meth:`attach`, then every step), so that
+        #: a None distance means "nobody within the sensing range", never "not measured yet".
+        self.separation_measured = False
         #: True while the handover skill holds the arm still and waits for the person's pull.
         self.handover_hold = False
         #: Sim seconds spent in protective stops so far (excluded from skill timeouts).
@@ -274,7 +277,10 @@ class SafetyMonitor:
 
             self.operator = ScriptedOperator(op)
             plant.step_hooks.append(self.operator)
+        # Measured once now (distance, force, the rules), so that the first tick, before the first
+        # physics step, sees what every later one does.
         self.prime()
+        self.separation_measured = True
         return self
 
     def set_handover_partner(self, name: str | None) -> None:

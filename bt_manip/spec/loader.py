@@ -28,7 +28,7 @@ from ..errors import Diagnostic, SourcePos, TaskError, did_you_mean, did_you_mea
 from ..registry import Registry
 from ..safety.limits import SafetySpec
 from ..yamlpos import Doc, Path_, load
-from .base import BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
+from .base import BB_KEY_PATTERN, BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
     USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
@@ -37,6 +37,7 @@ from .task import CriterionUse, LibraryHeader, TaskHeader, TaskSpec
 from .validate import diagnostics_from, validate
 
 _KEY = re.compile(BB_REF_PATTERN)
+_KEY_NAME = re.compile(BB_KEY_PATTERN)
 
 
 @dataclass
@@ -165,6 +166,13 @@ class _Parser:
             written = [k for k in self.registry.kinds() if self.registry.get(k).spec.written]
             hint = did_you_mean(kind, written + list(self.lib.subtrees))
             extra = ("; subtrees are used by their name, e.g. 'pick: {object: cup}'" if nt is not None else "")
+            if nt is None and self.registry.unrun:
+                extra += (f"; the plugins {', '.join(self.registry.unrun)} were read without running them and "
+                          "register no such kind in a form that can be read from their source: "
+                          "--trust-plugins imports them")
+            if nt is None and self.registry.broken:
+                extra += ("; installed plugins that failed to load may provide it: "
+                          + "; ".join(d.message for d in self.registry.broken))
             self.add(Diagnostic(kind_pos, format_path(bi), f"unknown node kind '{kind}'{hint}{extra}"
                                 + src.note(bd)))
             return self.broken(src, bd, bi, kind_pos, body)
@@ -211,7 +219,7 @@ class _Parser:
         keys = {}
         for fname in model.bb_fields():
             value = getattr(spec, fname)
-            if isinstance(value, str):
+            if isinstance(value, str) and _KEY.match(value):  # a name-or-key field may hold a name
                 keys[fname] = src.scope_at(bd + (fname,)) + bb_key(value)
         spec.scoped(keys)
         spec._loc = (src, bd, bi)
@@ -573,13 +581,15 @@ def _registry_for(registry: Registry | None) -> Registry:
     return base_registry()
 
 
-def load_task(path: str | Path, registry: Registry | None = None, *, scene: str | Path | None = None) -> TaskSpec:
+def load_task(path: str | Path, registry: Registry | None = None, *, scene: str | Path | None = None,
+              trust_plugins: bool = True) -> TaskSpec:
     """Load and validate a task file. Raises :class:`TaskError` listing every problem found.
 
     ``registry`` defaults to the built-in kinds plus installed entry-point plugins; the task's own
     plugin files are added to a copy of it. ``scene`` is a scene file the task will run on instead
     of its own (``--scene``): the task's object references and success criteria are checked
-    against that scene.
+    against that scene. Without ``trust_plugins`` the task's plugin files are read without running
+    them (:mod:`bt_manip.spec.plugin_ast`): the task is checked, and cannot be built.
     """
     path = Path(path)
     doc = load(path, collect=True)
@@ -598,7 +608,7 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     from ..plugins import load_task_plugins
 
     plugins, perrs = load_task_plugins(registry, list(getattr(header, "plugins", []) or []), path,
-                                       lambda i: doc.pos(("plugins", i)))
+                                       lambda i: doc.pos(("plugins", i)), trust=trust_plugins)
     errors.extend(perrs)
 
     lib = Library(files=[str(path)])
@@ -616,17 +626,27 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     scene_label = getattr(header, "scene", None)
     scene_file = None  # the scene the references are checked against: --scene's, or the task's
     if isinstance(getattr(header, "scene", None), str):
+        from .paths import escape_problem
+
         scene_path = (path.parent / header.scene).resolve()
-        if not scene_path.is_file():
+        escape = escape_problem(scene_path, path, "scene file") if scene_path.exists() else None
+        if scene_path.is_dir():
+            errors.append(doc.error(("scene",), f"scene {header.scene} ({scene_path}) is a directory, not a "
+                                                "scene file").diagnostics[0])
+        elif not scene_path.is_file():
             hint = did_you_mean_file(header.scene, scene_path)
             errors.append(doc.error(("scene",), f"scene file not found: {header.scene} (tried {scene_path})"
                                                 f"{hint}").diagnostics[0])
+        elif escape:
+            errors.append(doc.error(("scene",), escape).diagnostics[0])
         elif scene_override is None:
             scene_file = scene_path
     if scene_override is not None:
         scene_label = str(scene_override)
         other = Path(scene_override)
-        if not other.is_file():
+        if other.is_dir():
+            errors.append(Diagnostic(None, "--scene", f"{scene_override} is a directory, not a scene file"))
+        elif not other.is_file():
             hint = did_you_mean_file(str(scene_override), other.resolve())
             errors.append(Diagnostic(None, "--scene", f"scene file not found: {scene_override} "
                                                       f"(tried {other.resolve()}){hint}"))
@@ -651,6 +671,13 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     success = data.get("success") if isinstance(data.get("success"), list) else []
     criteria = [p.criterion(c, doc, ("success", i)) for i, c in enumerate(success)]
     initial = dict(getattr(header, "blackboard", {}) or {})
+    for key in list(initial):
+        if not isinstance(key, str) or not _KEY_NAME.match(key):
+            errors.append(Diagnostic(doc.key_pos(("blackboard", key)), f"blackboard[{key!r}]",
+                                     f"blackboard key {key!r} is not a key name: letters, digits and _, not "
+                                     "starting with a digit (e.g. 'cup_pose'); '/' is reserved for the keys "
+                                     "of subtree uses"))
+            del initial[key]
     if tree is not None:
         p.add_all(check_blackboard(tree, initial, registry))
     objects = ({o.name for o in scene.spec.objects} if scene is not None
@@ -661,7 +688,7 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
         p.add(Diagnostic(doc.key_pos(("success",)), "success",
                          "success criteria are judged on the plant: the task needs a 'scene'"))
     if errors:
-        raise TaskError(sort_diagnostics(errors, lib.files))
+        raise TaskError(sort_diagnostics(_one_per_number(errors), lib.files))
     spec = TaskSpec(
         task=header.task, description=header.description, file=str(path),
         scene=str(scene_path) if scene_path else None, safety=safety, tick_hz=header.tick_hz,
@@ -671,6 +698,13 @@ def load_task(path: str | Path, registry: Registry | None = None, *, scene: str 
     )
     spec._registry = registry
     return spec
+
+
+def _one_per_number(errors: list[Diagnostic]) -> list[Diagnostic]:
+    """The errors without a model's 'must be a finite number' where the YAML reader has reported the
+    same value as not finite."""
+    reported = {str(d.pos) for d in errors if "is not a finite number" in d.message}
+    return [d for d in errors if not (d.message.startswith("must be a finite number") and str(d.pos) in reported)]
 
 
 def scene_diagnostics(tree: NodeSpec | None, criteria, scene, scene_label: str | None, doc: Doc, *,
@@ -711,9 +745,9 @@ def scene_diagnostics(tree: NodeSpec | None, criteria, scene, scene_label: str |
     return unique
 
 
-def load_task_library(path: str | Path) -> tuple[Registry, dict[str, dict]]:
+def load_task_library(path: str | Path, *, trust_plugins: bool = True) -> tuple[Registry, dict[str, dict]]:
     """The registry of a task (with its plugins) and its subtrees (:meth:`SubtreeDef.describe`)."""
-    spec = load_task(path)
+    spec = load_task(path, trust_plugins=trust_plugins)
     return spec.registry, dict(spec.subtrees)
 
 
@@ -730,7 +764,7 @@ def sort_diagnostics(diags: list[Diagnostic], files: list[str]) -> list[Diagnost
 
 
 #: Fields of a success criterion that name objects of the scene (one name, or a list of names).
-CRITERION_OBJECT_FIELDS = ("object", "objects", "container")
+CRITERION_OBJECT_FIELDS = ("object", "objects", "container", "support")
 
 
 def _criterion_objects(c: CriterionUse, names: set[str], scene_label: str | None, doc: Doc) -> list[Diagnostic]:
@@ -743,7 +777,13 @@ def _criterion_objects(c: CriterionUse, names: set[str], scene_label: str | None
         items = [((fname,), value)] if isinstance(value, str) else (
             [((fname, i), v) for i, v in enumerate(value)] if isinstance(value, (tuple, list)) else [])
         for sub, obj in items:
-            if isinstance(obj, str) and obj not in names:
+            if isinstance(obj, str) and _KEY.match(obj):
+                out.append(Diagnostic(doc.pos(base + sub), format_path(base + sub),
+                                      f"'{obj}' is a blackboard key; a success criterion names the object "
+                                      f"itself (objects: {shown}): criteria are judged on the scene's ground "
+                                      "truth when the run is over, from the task file alone, not from what the "
+                                      "tree wrote"))
+            elif isinstance(obj, str) and obj not in names:
                 out.append(Diagnostic(doc.pos(base + sub), format_path(base + sub),
                                       f"no object '{obj}' in scene {scene_label}{did_you_mean(obj, names)}; "
                                       f"objects: {shown}"))
@@ -763,6 +803,8 @@ class LibrarySpec:
     description: str
     subtrees: dict[str, str]  # name -> signature
     files: tuple[str, ...]
+    #: name -> :meth:`SubtreeDef.describe` (what ``bt schema`` lists)
+    described: dict[str, dict] = field(default_factory=dict)
 
 
 def load_library(path: str | Path, registry: Registry | None = None) -> LibrarySpec:
@@ -788,17 +830,16 @@ def load_library(path: str | Path, registry: Registry | None = None) -> LibraryS
     if errors:
         raise TaskError(errors)
     return LibrarySpec(str(path), header.description if header else "",
-                       {n: d.signature() for n, d in lib.subtrees.items()}, tuple(lib.files))
+                       {n: d.signature() for n, d in lib.subtrees.items()}, tuple(lib.files),
+                       {n: d.describe() for n, d in lib.subtrees.items()})
 
 
 def top_level_keys(path: str | Path) -> set[str]:
     """The top-level keys of a YAML file; empty when it cannot be read or is not a mapping (the
     loaders report why)."""
-    try:
-        data = load(Path(path), collect=True).data  # a duplicate key does not hide what the file is
-    except TaskError:
-        return set()
-    return set(map(str, data)) if isinstance(data, dict) else set()
+    from ..yamlpos import top_keys
+
+    return top_keys(path)  # from the YAML events: nothing is built, a huge file is not read twice
 
 
 def is_library(path: str | Path) -> bool:
