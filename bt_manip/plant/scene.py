@@ -27,6 +27,7 @@ from ..spec.validate import validate
 from ..yamlpos import Doc, load
 from .human import HumanSpec
 from .obstacles import ObstacleSpec
+from ..safety.operator import OperatorSpec
 
 Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -414,6 +415,8 @@ class SceneSpec(Spec):
     obstacles: tuple[ObstacleSpec, ...] = Field((), max_length=MAX_OBSTACLES, description="Unmodelled fixed boxes: "
                                                 "no object, no camera label (see bt_manip.plant.obstacles; "
                                                 f"at most {MAX_OBSTACLES}).")
+    operator: OperatorSpec | None = Field(None, description="A scripted operator who resets latched emergency "
+                                          "stops (see bt_manip.safety.operator); none: nobody does.")
 
     @field_validator("objects")
     @classmethod

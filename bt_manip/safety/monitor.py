@@ -10,7 +10,9 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    wrist reads as force, must not drive the yield).
 2. **Collision.** Contact of any robot link with anything but the grasp target and the held object,
    or of a link other than the hand and fingers with the surface either rests on: a latched
-   emergency stop naming the link, the body and the force.
+   emergency stop naming the link, the body and the force. What the arm carries counts as the
+   arm: the held object touching anything but the robot, the table, the floor, a container or the
+   grasp target is a collision naming the object and what it touched.
 3. **Speed & separation.** ``d`` is the distance from the nearest part of any person to the nearest
    part of the robot or what it carries. The TCP speed limit is the robot's limit for d >= 2.0 m,
    min(0.25, 0.5 (d - 0.3) / 1.7) m/s from 2.0 m down to 0.3 m, and 0 (a protective stop that
@@ -21,12 +23,26 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    the limit at the distance the person could have closed to by the time the arm has slowed down
    (person at ``human_speed_mps``), and 5 % under it to absorb tracking overshoot.
 4. **Handover.** From the moment ``handover_hold`` is set (the handover skill holds the arm still
-   and waits for the pull) until the person's hand is back beyond the e-stop distance after the
-   release, the arm's speed cap is zero, the distance e-stop gives way to the force rules and a
-   person may touch the hand and fingers (not the arm). The hand that has just taken the object is
-   expected at the gripper: once the hold flag is cleared the arm, still held, is in a protective
-   stop for it (the back-off waits), not in a latched e-stop. If the arm moves anyway (TCP faster
-   than 2 cm/s without yielding to a force), rule 3 applies in full.
+   and waits for the pull) until the partner's hand is back beyond the e-stop distance after the
+   release, the arm's speed cap is zero, the distance e-stop gives way to the force rules for the
+   partner's hand (the scene's ``handover_partner``, or the person :meth:`set_handover_partner`
+   names) and that hand may touch the robot's hand and fingers (not the arm). Everyone else, a
+   bystander, keeps every rule: within the e-stop distance of the robot, a latched stop. The
+   partner's hand that has just taken the object is expected at the gripper: once the hold flag
+   is cleared the arm, still held, is in a protective stop for it (the back-off waits), not in a
+   latched e-stop. If the arm moves anyway (TCP faster than 2 cm/s without yielding to a force),
+   rule 3 applies in full.
+5. **Fail safe.** What the monitor cannot measure is the worst case, never 'clear': a wrist reading
+   that is not finite (raw or filtered), a wrist sensor that gives no new reading for
+   SENSOR_MISSED_STEPS steps, a person at a position that is not finite, or whose distance query
+   answers nothing where the bounding boxes say an answer must be, each latch an emergency stop
+   (a person who cannot be placed counts as touching). The monitor measures once when it is
+   attached (:meth:`prime`), so the first tick has the same data as every later one.
+
+The command path: once the monitor is attached the arm takes motor commands (``move_to``,
+``move_joints``, ``set_gripper``) only from inside a Safety decorator (:meth:`motion_scope` during a
+tick; between ticks, a guarded motion's step-level reflex while its decorator is active). Any other
+command is refused and latches an emergency stop (cause ``unguarded_command``) naming the node.
 
 Violation counts (the report's ``speed_violation_steps``, ``link_speed_violation_steps``): a step
 counts when the TCP, or a point of a link or of the held object moving toward a person, is faster
@@ -51,17 +67,20 @@ change at one step to the TCP speed falling below 95 % of its value, 2 physics s
 240 Hz); stopping at the 2.0 m/s^2 stop deceleration, from 0.25 m/s in 0.12 s over 14 mm, from
 0.5 m/s in 0.25 s over 60 mm, i.e. T_s(v) = v / 2.0 m/s^2 and S_s(v) = v^2 / (2 x 2.0 m/s^2).
 
-Resetting: :meth:`SafetyMonitor.reset` clears a latched stop once its cause is gone. A run whose
-tree resets an emergency stop and then succeeds ends with exit code 0: no stop is latched at the
-end. The report's ``safety`` block still lists the stop and its reset among the events, and
-counts ``estop_resets``.
+Resetting: only the operator resets a latched stop (:meth:`acknowledge_estop`, called by the
+scene's scripted operator or ``run.acknowledge_estop()`` between ticks; refused inside a tick), and
+only once its cause is gone. A run whose stop was reset and whose tree then succeeds ends with exit
+code 0: no stop is latched at the end. The report's ``safety`` block still lists the stop, the
+refused presses and the reset among the events, and counts ``estop_resets``.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 import statistics
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Iterable
 
@@ -103,13 +122,34 @@ REFRESH_S = 0.1
 SENSED_LINKS = frozenset({HAND_LINK, FINGER_JOINTS[0], FINGER_JOINTS[1], TCP_LINK})
 #: The impedance law's virtual mass is at least this multiple of the held object's mass.
 LOAD_MASS_FACTOR = 2.0
+#: A wrist sensor that gives no new reading at this many physics steps in a row has stopped.
+SENSOR_MISSED_STEPS = 2
+#: A contact on the held object whose normal (from the other body) points up more than this
+#: (z component) is a support from below, where the object is set down.
+SUPPORT_NORMAL_Z = 0.7
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
 
 
+def _issuing_node() -> str:
+    """The tree path of the behaviour whose code is running (for a refused command's message)."""
+    frame = inspect.currentframe()
+    while frame is not None:
+        me = frame.f_locals.get("self")
+        path = getattr(me, "bt_path", None)
+        if isinstance(path, str):
+            return path
+        frame = frame.f_back
+    return "code outside the tree"
+
+
+class EstopResetRefused(RuntimeError):
+    """The task (code running inside a tick of the tree) tried to reset an emergency stop."""
+
+
 @dataclass
 class SafetyEvent:
-    kind: str  # 'estop', 'protective_stop', 'resume', 'compliance', 'compliance_end', 'reset'
+    kind: str  # 'estop', 'protective_stop', 'resume', 'compliance', 'compliance_end', 'reset', 'reset_refused'
     cause: str  # 'force', 'human_distance', 'collision', ...
     value: float
     limit: float
@@ -123,8 +163,9 @@ class SafetyEvent:
     def __str__(self) -> str:
         node = f" in {self.node}" if self.node else ""
         extra = f" ({self.detail})" if self.detail else ""
-        if self.cause == "collision":  # no limit to compare with: any such contact stops the arm
-            return f"{self.kind}: collision at t={self.sim_time_s:.3f} s{node}{extra}"
+        if self.cause in ("collision", "unguarded_command", "sensor", "person_unplaceable"):
+            # no limit to compare with: any such contact or fault stops the arm
+            return f"{self.kind}: {self.cause.replace('_', ' ')} at t={self.sim_time_s:.3f} s{node}{extra}"
         rel = "under" if self.cause == "human_distance" else "over"
         return (f"{self.kind}: {self.cause} {self.value:.3g} {rel} limit {self.limit:.3g} at "
                 f"t={self.sim_time_s:.3f} s{node}{extra}")
@@ -176,6 +217,12 @@ class SafetyMonitor:
         self.arm_toward_speed_mps = 0.0
         self.steps = 0
         self.estop_resets = 0
+        #: True while the tree is being ticked (the builder's pre- and post-tick handlers set it):
+        #: no emergency stop can be reset then.
+        self.tick_in_progress = False
+        self._scopes: list[str] = []
+        self._guarded: set[int] = set()
+        self.operator = None
         self._pairs: dict[tuple[int, int], tuple[float, float, list]] = {}
         self._ratio = 1.0
         self._handover_latch = False
@@ -184,6 +231,14 @@ class SafetyMonitor:
         self._stop_cause = "human_distance"
         self._estop_body: int | None = None
         self._nearest = ""
+        self._nearest_other = ""
+        self._wrist_seen = -1
+        self._wrist_missed = 0
+        self._last_other: float | None = None
+        self._last_partner: float | None = None
+        #: Distance (m) from the nearest person other than the handover partner's hand; None
+        #: when nobody else is in range.
+        self.bystander_distance_m: float | None = None
         self._weights: deque[float] = deque(maxlen=5)
         self._robot_pts: tuple = ()  # the robot's contact points of the current step
 
@@ -206,14 +261,81 @@ class SafetyMonitor:
         self.link_names = arm.link_names()
         # Objects the robot may hold: the scene's objects that perception can see.
         self._object_bodies = {o.body for o in plant.objects.values() if getattr(o.spec, "perceived", True)}
+        from ..plant.scene import CATEGORY_MODELS
+
+        self._containers = {o.body for o in plant.objects.values() if CATEGORY_MODELS.get(o.category) == "container"}
         humans = getattr(plant, "humans", []) or []
         self.human_max_speed_mps = max([self.limits.human_speed_mps] + [h.max_speed_mps for h in humans])
         #: Sensing range (m): at least the largest distance the law uses, plus the look-ahead.
         self.query_distance_m = self.limits.full_speed_distance_m + 1.0
-        # Measured once now, so that the first tick (before the first physics step) sees it.
-        self.human_distance_m, _ = self._separation(plant, None)
+        self.set_handover_partner(None)
+        arm.command_gate = self._command_gate
+        op = getattr(plant.spec, "operator", None)
+        self.operator = None
+        if op is not None:
+            from .operator import ScriptedOperator
+
+            self.operator = ScriptedOperator(op)
+            plant.step_hooks.append(self.operator)
+        # Measured once now (distance, force, the rules), so that the first tick, before the first
+        # physics step, sees what every later one does.
+        self.prime()
         self.separation_measured = True
         return self
+
+    def set_handover_partner(self, name: str | None) -> None:
+        """Who the handover exception is for: the hand and forearm of the person named (a ``humans:``
+        entry; the forearm follows the hand to the gripper), or with None the scene's
+        ``handover_partner``'s hand. Everyone else, and the rest of the partner's body, keeps every rule."""
+        plant = self.plant
+        if name is None:
+            partner = getattr(plant, "partner", None)
+            self.partner_bodies = frozenset({partner.body}) if partner is not None else frozenset()
+            return
+        for h in getattr(plant, "humans", None) or []:
+            if h.spec.name == name:
+                self.partner_bodies = frozenset({h.hand, h.fore})
+                return
+        raise KeyError(f"no person named '{name}' in the scene")
+
+    # -- the command path ------------------------------------------------------------------------
+    @contextmanager
+    def motion_scope(self, node: str):
+        """The Safety decorator's scope: motor commands issued inside it reach the arm (while no
+        emergency stop is latched); outside every scope the arm refuses them. Scripts that drive
+        the arm outside a tree (a test's set-up in an observer's ``on_start``) use it too."""
+        self._scopes.append(node)
+        try:
+            yield
+        finally:
+            self._scopes.pop()
+
+    def guard_active(self, guard: object, active: bool) -> None:
+        """A Safety decorator starts (True) or stops (False) guarding a running motion."""
+        if active:
+            self._guarded.add(id(guard))
+        else:
+            self._guarded.discard(id(guard))
+
+    def _command_gate(self, what: str) -> str | None:
+        """The arm's gate (:attr:`Panda.command_gate`): None lets the command through.
+
+        A command passes inside a :meth:`motion_scope` (a Safety decorator's, during a tick; or a
+        script's set-up before the run, which the monitor supervises at every step all the same)
+        while no emergency stop is latched. Between ticks (a guarded motion's reflex in a step hook,
+        such as the handover's release on the pull or the place's back-off on contact) it passes
+        while a Safety decorator guards a running motion. Anything else runs unwrapped: the command is
+        refused and an emergency stop latched, so the run ends at once with the node named."""
+        if self._scopes:
+            if self.estop is None:
+                return None
+            return f"{_issuing_node()}: {what} refused: an emergency stop is latched ({self.estop})"
+        if not self.tick_in_progress and self._guarded:
+            return None
+        why = (f"{_issuing_node()}: {what} refused: a motor command outside the safety layer (the node runs "
+               "without a Safety wrapper; a motion's kind must be registered with motion=True)")
+        self.latch("unguarded_command", 0.0, 0.0, why)
+        return why
 
     @property
     def estopped(self) -> bool:
@@ -277,9 +399,16 @@ class SafetyMonitor:
 
     # -- per step ------------------------------------------------------------------------------
     def __call__(self, plant: "Plant") -> None:
-        arm = plant.arm
-        dt = plant.dt
+        self._update(plant, plant.dt)
         self.steps += 1
+
+    def prime(self) -> None:
+        """Measure the present state without a physics step (at attach): the first tick sees the
+        same data as every later one (a distance, a force), not 'nothing measured yet'."""
+        self._update(self.plant, 0.0)
+
+    def _update(self, plant: "Plant", dt: float) -> None:
+        arm = plant.arm
         v = arm.tcp_velocity()
         speed = math.sqrt(v.dot(v))  # np.linalg.norm(v) bit for bit (sqrt of the dot), at a fifth of its cost
         self.tcp_speed_mps = speed
@@ -293,8 +422,13 @@ class SafetyMonitor:
         self.held_body = held
         load_kg = self._payload_kg(plant, held) if held is not None else 0.0
         self._fit_impedance(plant, load_kg)
+        self._sensor_rules(plant, dt)
         force = self._external_force(plant, held, load_kg)
         fn = math.sqrt(force.dot(force))  # np.linalg.norm(force), bit for bit
+        if not math.isfinite(fn):  # a broken reading is the worst case: stop, and yield to nothing
+            self.latch("sensor", 0.0, 0.0, f"wrist force reading is not finite ({fn})")
+            force = np.zeros(3)
+            fn = math.inf
         self.external_force = force
         self.force_n = fn
         self.peak_force_n = max(self.peak_force_n, fn)
@@ -310,8 +444,11 @@ class SafetyMonitor:
         exempt = self._handover_state(d, speed)
         self._collision_rules(plant, held, exempt, robot_pts)
         limit = self.speed_limit(d)
-        if d is not None and d < self.limits.estop_distance_m and not exempt:
-            self.latch("human_distance", d, self.limits.estop_distance_m, self._nearest)
+        # The distance e-stop: under the handover exception it gives way for the partner's hand
+        # only; everyone else (a bystander) keeps it.
+        d_rule, who = (self.bystander_distance_m, self._nearest_other) if exempt else (d, self._nearest)
+        if d_rule is not None and d_rule < self.limits.estop_distance_m:
+            self.latch("human_distance", d_rule, self.limits.estop_distance_m, who)
 
         # The cap the arm is commanded with: the limit ahead, under the tracking margin, shared
         # out so that no link moves toward the person faster than the TCP limit.
@@ -352,6 +489,25 @@ class SafetyMonitor:
             if toward > link_limit + VIOLATION_TOL_MPS and not arm.impedance.active:
                 self.link_speed_violation_steps += 1
         self._protective_accounting(d, limit, cap, dt)
+
+    def _sensor_rules(self, plant: "Plant", dt: float) -> None:
+        """The wrist sensor must give a new, finite reading at every physics step: one that misses
+        SENSOR_MISSED_STEPS steps in a row has stopped, and the monitor would be blind to force; a
+        raw reading that is not finite is a broken sensor (an emergency stop at that step)."""
+        raw = plant.wrist.raw
+        if not (math.isfinite(raw[0]) and math.isfinite(raw[1]) and math.isfinite(raw[2])):
+            # The running median would hide a few broken readings: the raw one is checked itself.
+            self.latch("sensor", 0.0, 0.0, f"wrist force reading is not finite (raw {list(map(float, raw[:3]))})")
+        if dt <= 0.0:
+            self._wrist_seen = plant.wrist.readings
+            return
+        n = plant.wrist.readings
+        self._wrist_missed = self._wrist_missed + 1 if n == self._wrist_seen else 0
+        self._wrist_seen = n
+        if self._wrist_missed >= SENSOR_MISSED_STEPS:
+            self.latch("sensor", self._wrist_missed, SENSOR_MISSED_STEPS,
+                       f"the wrist force/torque sensor gave no new reading for {self._wrist_missed} physics steps "
+                       f"({self._wrist_missed * dt * 1000:.1f} ms)")
 
     # -- measurements --------------------------------------------------------------------------
     def _payload_kg(self, plant: "Plant", body: int) -> float:
@@ -434,19 +590,37 @@ class SafetyMonitor:
 
         Each (person part, robot or held object) pair keeps its last measured distance; its lower
         bound shrinks at the fastest speed people and robot can close. A pair is measured again
-        when its bound could make it the nearest, or every REFRESH_S; pairs known to be beyond the
-        sensing range are not measured at all. Queries reach NEAR_BAND_M beyond the last nearest
-        distance (a pair farther than that cannot be the nearest within one step), which keeps
-        them short (pybullet's cost grows with the link pairs in range). Returns the distance (None
-        when nobody is within the sensing range) and the closest points of each measured pair.
+        when its bound could make it the nearest of its group, or every REFRESH_S; pairs known to
+        be beyond the sensing range are not measured at all. Queries reach NEAR_BAND_M beyond the
+        group's last nearest distance (a pair farther than that cannot be the nearest within one
+        step), which keeps them short (pybullet's cost grows with the link pairs in range). The
+        groups: the handover partner's hand, and everyone else (:attr:`bystander_distance_m`;
+        the handover exception is for the partner only).
+
+        Fail safe: a query that returns nothing is checked against the bodies' bounding boxes
+        (:meth:`_confirm_far`); a person it cannot place (a position or distance that is not
+        finite, or no answer where one must be) latches an emergency stop and counts as touching.
+        Returns the distance (None when nobody is within the sensing range) and the closest
+        points of each measured pair.
         """
         humans = plant.human_body_ids
+        self.bystander_distance_m = None
         if not humans:
             return None, []
         t = plant.sim_time
+        c = plant.client
+        for hb in humans:
+            try:
+                pos = p.getBasePositionAndOrientation(hb, physicsClientId=c)[0]
+            except p.error:
+                return self._unplaceable(f"cannot place {self.body_label(hb)}: its body is gone from the simulation")
+            if not (math.isfinite(pos[0]) and math.isfinite(pos[1]) and math.isfinite(pos[2])):
+                return self._unplaceable(f"cannot place {self.body_label(hb)}: its position is "
+                                         f"({pos[0]:.3g}, {pos[1]:.3g}, {pos[2]:.3g})")
         q_max = self.query_distance_m
-        last = self.human_distance_m
-        q = q_max if last is None else min(q_max, last + NEAR_BAND_M)
+        partner = self.partner_bodies
+        last = {0: self._last_other, 1: self._last_partner}
+        q_of = {g: q_max if v is None else min(q_max, v + NEAR_BAND_M) for g, v in last.items()}
         vb = self.human_max_speed_mps + ROBOT_POINT_SPEED_BOUND_MPS
         robot_side = [plant.robot] + ([held] if held is not None else [])
         cands = []
@@ -456,29 +630,81 @@ class SafetyMonitor:
                 lb = -math.inf if rec is None else rec[0] - vb * (t - rec[1])
                 cands.append((lb, hb, rb, rec))
         cands.sort(key=lambda c: c[0])
-        best = math.inf
+        best = {0: math.inf, 1: math.inf}
+        near = {0: None, 1: None}
         pts_all: list = []
-        nearest = None
         for lb, hb, rb, rec in cands:
+            g = 1 if hb in partner else 0
+            q = q_of[g]
             stale = rec is None or t - rec[1] >= REFRESH_S
-            if not stale and (lb >= q or lb > best):
-                if rec[2] and lb <= best + NEAR_BAND_M:
+            if not stale and (lb >= q or lb > best[g]):
+                if rec[2] and lb <= min(best.values()) + NEAR_BAND_M:
                     pts_all.append((rb, rec[2]))
                 continue
-            pts = p.getClosestPoints(hb, rb, q, physicsClientId=plant.client)
+            pts = p.getClosestPoints(hb, rb, q, physicsClientId=c)
+            if not pts:
+                why = self._confirm_far(plant, hb, rb, q)
+                if why is not None:
+                    return self._unplaceable(why)
             dist = min((pt[8] for pt in pts), default=q)  # nothing in range: at least q away
+            if not math.isfinite(dist):
+                return self._unplaceable(f"the distance from {self.body_label(hb)} to the robot is {dist}")
             self._pairs[(hb, rb)] = (dist, t, pts)
             if pts:
                 pts_all.append((rb, pts))
-                if dist < best:
-                    best = dist
-                    nearest = min(pts, key=lambda pt: pt[8])
-        if best >= q_max:
+                if dist < best[g]:
+                    best[g] = dist
+                    near[g] = min(pts, key=lambda pt: pt[8])
+        self._last_other = None if best[0] >= q_max else max(0.0, float(best[0]))
+        self._last_partner = None if best[1] >= q_max else max(0.0, float(best[1]))
+        self.bystander_distance_m = self._last_other
+        if near[0] is not None:
+            self._nearest_other = self._pair_label(plant, near[0])
+        g = 0 if best[0] <= best[1] else 1
+        if best[g] >= q_max:
             return None, []
-        if nearest is not None:
-            link = self.link_names.get(nearest[4], str(nearest[4])) if nearest[2] == plant.robot else self.body_label(nearest[2])
-            self._nearest = f"{self.body_label(nearest[1], nearest[3])} to {link}"
-        return max(0.0, float(best)), pts_all
+        if near[g] is not None:
+            self._nearest = self._pair_label(plant, near[g])
+        return max(0.0, float(best[g])), pts_all
+
+    def _pair_label(self, plant: "Plant", pt) -> str:
+        link = self.link_names.get(pt[4], str(pt[4])) if pt[2] == plant.robot else self.body_label(pt[2])
+        return f"{self.body_label(pt[1], pt[3])} to {link}"
+
+    def _aabb(self, plant: "Plant", body: int) -> tuple[np.ndarray, np.ndarray]:
+        c = plant.client
+        boxes = [p.getAABB(body, j, physicsClientId=c) for j in range(-1, p.getNumJoints(body, physicsClientId=c))]
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        return lo, hi
+
+    def _confirm_far(self, plant: "Plant", hb: int, rb: int, q: float) -> str | None:
+        """A distance query that returned nothing says 'beyond q'. Believe it only when the two
+        bodies' bounding boxes agree: their gap is at least q, or a query out to the farthest the
+        two boxes' points can be from each other finds the pair beyond q. None when confirmed,
+        else why the person cannot be placed."""
+        (lo1, hi1), (lo2, hi2) = self._aabb(plant, hb), self._aabb(plant, rb)
+        if not (np.isfinite(lo1).all() and np.isfinite(hi1).all()):
+            return f"cannot place {self.body_label(hb)}: its bounding box is not finite"
+        gap = np.maximum(0.0, np.maximum(lo1 - hi2, lo2 - hi1))
+        if float(np.linalg.norm(gap)) >= q:
+            return None
+        span = np.maximum(hi1, hi2) - np.minimum(lo1, lo2)
+        reach = float(np.linalg.norm(span)) + 0.05  # no two points of the boxes are farther apart
+        pts = p.getClosestPoints(hb, rb, reach, physicsClientId=plant.client)
+        dist = min((pt[8] for pt in pts), default=math.nan)
+        if math.isfinite(dist) and dist >= q - 1e-6:
+            return None
+        return (f"cannot place {self.body_label(hb)}: the distance query returned nothing within {q:.2f} m "
+                f"while its bounding box is {float(np.linalg.norm(gap)):.2f} m from {self.body_label(rb) if rb != plant.robot else 'the robot'}'s")
+
+    def _unplaceable(self, why: str) -> tuple[float, list]:
+        """A person the monitor cannot place is treated as touching the robot: an emergency stop."""
+        self.latch("person_unplaceable", 0.0, 0.0, why)
+        self._nearest = why
+        self._last_other = 0.0
+        self.bystander_distance_m = 0.0
+        return 0.0, []
 
     def _toward_speed(self, plant: "Plant", link_pts: list, held: int | None) -> float:
         """Fastest speed (m/s) at which a robot point moves toward the nearest part of a person.
@@ -561,7 +787,7 @@ class SafetyMonitor:
         """Is the distance e-stop suspended by the handover exception at this step?"""
         if self.handover_hold:
             self._handover_latch = True
-        elif self._handover_latch and (d is None or d >= self.limits.estop_distance_m):
+        elif self._handover_latch and (self._last_partner is None or self._last_partner >= self.limits.estop_distance_m):
             self._handover_latch = False
         if not (self.handover_hold or self._handover_latch):
             return False
@@ -598,14 +824,44 @@ class SafetyMonitor:
                 humans = set(plant.human_body_ids)
             if body in allowed or (body in surfaces and pt[3] in SENSED_LINKS):
                 continue
-            if exempt and body in humans and pt[3] in SENSED_LINKS:
-                continue  # a handover: the person's hand on the hand, where the wrist senses force
+            if exempt and body in self.partner_bodies and pt[3] in SENSED_LINKS:
+                continue  # a handover: the partner's hand on the hand, where the wrist senses force
             hits[(pt[3], body)] = hits.get((pt[3], body), 0.0) + float(pt[9])
         if hits:
             (link, body), force = max(hits.items(), key=lambda kv: kv[1])
             name = self.link_names.get(link, str(link))
             self._estop_body = body
+            self._estop_toucher = plant.robot
             self.latch("collision", force, 0.0, f"{name} touched {self.body_label(body)}, normal force {force:.1f} N")
+            return
+        if held is not None:
+            self._held_collision_rules(plant, held, exempt)
+
+    def _held_collision_rules(self, plant: "Plant", held: int, exempt: bool) -> None:
+        """What the arm carries counts as the arm: the held object may touch the robot, the table
+        and the floor, containers (place targets), the active motion's grasp targets, and anything
+        it is set down on (a contact from below: setting down is a contact motion, and the force
+        rules govern it); anything else (another object or an obstacle from the side, a person but
+        the handover partner's hand during the exchange) is a collision naming the pair."""
+        c = plant.client
+        fixtures = {plant.table, plant.plane, plant.robot}
+        humans = set(plant.human_body_ids)
+        hits: dict[int, float] = {}
+        for pt in p.getContactPoints(bodyA=held, physicsClientId=c):
+            body = pt[2]
+            if body in fixtures or body in self.grasp_targets or (pt[8] > TOUCH_DISTANCE_M and pt[9] <= 0.0):
+                continue
+            if body in self._containers or (pt[7][2] > SUPPORT_NORMAL_Z and body not in humans):
+                continue  # a place target, or a support from below (a place's contact: force rules govern)
+            if exempt and body in self.partner_bodies:
+                continue
+            hits[body] = hits.get(body, 0.0) + float(pt[9])
+        if hits:
+            body, force = max(hits.items(), key=lambda kv: kv[1])
+            self._estop_body = body
+            self._estop_toucher = held
+            self.latch("collision", force, 0.0, f"{self.body_label(held)} (held) touched {self.body_label(body)}, "
+                       f"normal force {force:.1f} N")
 
     def _protective_accounting(self, d: float | None, limit: float, cap: float, dt: float) -> None:
         arm = self.plant.arm
@@ -664,22 +920,39 @@ class SafetyMonitor:
                 return f"person at {d:.3f} m (must be beyond {lim.protective_stop_distance_m:.2f} m)"
         elif ev.cause == "collision":
             b = self._estop_body
-            if b is not None and p.getContactPoints(bodyA=self.plant.robot, bodyB=b, physicsClientId=self.plant.client):
+            a = getattr(self, "_estop_toucher", self.plant.robot)
+            if b is not None and p.getContactPoints(bodyA=a, bodyB=b, physicsClientId=self.plant.client):
                 return f"still touching {self.body_label(b)}"
         return None
 
-    def reset(self) -> bool:
-        """Clear the latched stop if its cause is gone; True when no stop is latched afterwards."""
+    def acknowledge_estop(self, by: str = "operator") -> bool:
+        """The operator's reset of a latched emergency stop (see :mod:`bt_manip.safety.operator`).
+
+        True when no stop is latched afterwards. It takes effect only once the stop's cause is gone;
+        while it is there the press is refused (a ``reset_refused`` event with the reason). Raises
+        :class:`EstopResetRefused` (after a ``reset_refused`` event naming the node) when called while
+        the tree is being ticked: the program that was stopped cannot reset its own stop, only a
+        person can, between ticks."""
+        if self.tick_in_progress:
+            why = (f"acknowledge_estop called by {by} from {_issuing_node()} during a tick of the tree: an "
+                   "emergency stop is reset by a person's deliberate action (the scene's operator, or "
+                   "run.acknowledge_estop() between ticks), never by the task that was stopped")
+            if self.estop is not None:
+                self._event("reset_refused", self.estop.cause, self.estop.value, self.estop.limit, why)
+            raise EstopResetRefused(why)
         if self.estop is None:
             return True
+        ev = self.estop
         why = self.cause_present()
         if why is not None:
+            self._event("reset_refused", ev.cause, ev.value, ev.limit,
+                        f"{by} pressed reset, cause still present: {why}")
             return False
-        ev = self.estop
         self.estop = None
         self._estop_body = None
         self.estop_resets += 1
-        self._event("reset", ev.cause, ev.value, ev.limit, f"cleared the stop of t={ev.sim_time_s:.3f} s")
+        self._event("reset", ev.cause, ev.value, ev.limit,
+                    f"acknowledged by {by}; cleared the stop of t={ev.sim_time_s:.3f} s")
         self.plant.arm.release_halt()
         return True
 
