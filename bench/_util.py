@@ -42,3 +42,18 @@ def table(headers: list[str], rows: list[list]) -> str:
 
 def verdict(ok: bool) -> str:
     return "ok" if ok else "MISSED"
+
+
+def target_line(name: str, value: float, op: str, goal: float, unit: str = "") -> str:
+    """One target's line, ``[target] NAME: VALUE OP GOAL: ok|MISSED``; ``run_all.py`` gathers these
+    lines from every benchmark into one table."""
+    ok = value >= goal if op == ">=" else value <= goal
+    return f"[target] {name}: {value:.2f}{unit} (target {op} {goal}{unit}): {verdict(ok)}"
+
+
+def check_line(name: str, ok: bool, detail: str = "") -> str:
+    """A pass/fail target's line in the form of :func:`target_line`."""
+    return f"[target] {name}: {detail or ('holds' if ok else 'does not hold')}: {verdict(ok)}"
+
+
+TARGET_PREFIX = "[target] "

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import pybullet as p
-from _util import ROOT, TASKS, env_int, machine, table, verdict
+from _util import ROOT, TASKS, check_line, env_int, machine, table, verdict
 
 import bt_manip
 from bt_manip.eval import default_workers, evaluate
@@ -252,7 +252,11 @@ def main() -> int:
                   f"[{100 * rep['wilson95'][0]:.1f}%, {100 * rep['wilson95'][1]:.1f}%]", rep["estops"],
                   ", ".join(f"{k} {v}" for k, v in rep["failures_by_reason"].items()) or "-",
                   f"{time.perf_counter() - t:.0f}"]]))
-    print("\ntargets: " + ", ".join(f"{k} {verdict(v)}" for k, v in results.items()))
+    what = {"human": "human approach: no speed violation, task succeeds", "push": "push: peak force <= 1.5 x limit",
+            "obstacle": "obstacle: e-stop names the contact", "nominal": "nominal pick_cup episodes: no e-stop"}
+    print()
+    for k, v in results.items():
+        print(check_line(f"safety {what.get(k, k)}", v))
     return 0 if all(results.values()) else 1
 
 

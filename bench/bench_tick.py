@@ -2,7 +2,8 @@
 
 Shape: a root sequence of sequences of 10 ``success`` leaves (10, 100, 1000 leaves in all); every
 tick visits every node. Both trees are ticked through ``py_trees.trees.BehaviourTree.tick()``, as
-the runner does, in alternating rounds; the figure is the median of the rounds.
+the runner does, in alternating rounds, in CPU time (``time.process_time``); the figure is the
+median of the rounds.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _util import env_int, machine, table, verdict
+from _util import env_int, machine, table, target_line, verdict
 
 import py_trees
 
@@ -48,10 +49,10 @@ def yaml_tree(leaves: int, tmp: Path) -> py_trees.trees.BehaviourTree:
 
 
 def per_tick_us(tree, ticks: int) -> float:
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for _ in range(ticks):
         tree.tick()
-    return (time.perf_counter() - t0) / ticks * 1e6
+    return (time.process_time() - t0) / ticks * 1e6
 
 
 def count(tree) -> int:
@@ -84,7 +85,7 @@ def main() -> int:
                          f"{ratio:.2f}x", verdict(ratio <= TARGET)])
     print(table(["leaves", "nodes", "ticks/round", "yaml us/tick", "bare us/tick", "yaml us/node",
                  "ratio", f"<= {TARGET}x"], rows))
-    print(f"worst ratio {worst:.2f}x (target <= {TARGET}x): {verdict(worst <= TARGET)}")
+    print(target_line("tick time yaml/bare py_trees, worst size", worst, "<=", TARGET, "x"))
     return 0
 
 

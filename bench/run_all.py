@@ -2,7 +2,8 @@
 
 Usage: ``python bench/run_all.py [-k SUBSTRING]`` (``make bench``). Each benchmark runs in its own
 process. A missed target is a figure, not an error; a benchmark that crashes makes the exit code 1.
-The whole output is also written to ``runs/bench/latest.txt``.
+At the end, one table of every target of every benchmark (the ``[target]`` lines they print) and
+whether it holds. The whole output is also written to ``runs/bench/latest.txt``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from _util import ROOT, machine
+from _util import ROOT, TARGET_PREFIX, machine, table
 
 
 def main() -> int:
@@ -32,7 +33,7 @@ def main() -> int:
            f"commit {commit}; load average before the run {load}",
            f"command: make bench ({' '.join(sys.argv)})", ""]
     print("\n".join(log), flush=True)
-    failed = []
+    failed, targets = [], []
     for f in files:
         t0 = time.perf_counter()
         lines = []
@@ -40,12 +41,25 @@ def main() -> int:
             for line in proc.stdout:  # shown as it comes: some benchmarks take minutes
                 print(line, end="", flush=True)
                 lines.append(line.rstrip("\n"))
+                if line.startswith(TARGET_PREFIX):
+                    targets.append((f.stem, line[len(TARGET_PREFIX):].rstrip("\n")))
         took = time.perf_counter() - t0
         footer = f"[{f.name}: exit {proc.returncode}, {took:.1f} s]\n"
         print(footer, flush=True)
         log.append("\n".join(lines) + "\n" + footer)
         if proc.returncode != 0:
             failed.append(f.name)
+    if targets:
+        rows = []
+        for bench, text in targets:
+            what, _, rest = text.partition(": ")
+            measured, _, verdict = rest.rpartition(": ")
+            rows.append([bench, what, measured, verdict])
+        held = sum(1 for r in rows if r[3] == "ok")
+        summary_table = (f"== every target: {held}/{len(rows)} hold ==\n"
+                         + table(["benchmark", "target", "measured (target)", "holds"], rows))
+        print(summary_table + "\n")
+        log.append(summary_table + "\n")
     summary = f"{len(files) - len(failed)}/{len(files)} benchmarks ran" + (
         f"; failed: {', '.join(failed)}" if failed else "")
     print(summary)
