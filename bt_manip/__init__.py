@@ -11,6 +11,11 @@ Python API::
 import os as _os
 import sys as _sys
 
+# One BLAS thread unless the user chose otherwise: the plant's matrices are tiny (a 6x7 Jacobian),
+# OpenBLAS's thread pool only costs its start-up (~0.1 s of CPU per process), and evaluation
+# workers are already one per core. (Read when numpy is first imported, so set before it is.)
+_os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 
 def _import_pybullet_quietly() -> None:
     """Import pybullet once with its C-level "pybullet build time" banner kept off stderr, so that
@@ -34,12 +39,30 @@ def _import_pybullet_quietly() -> None:
 
 _import_pybullet_quietly()
 
-from .builder import build_tree  # noqa: E402
 from .errors import TaskError  # noqa: E402
-from .registry import Registry, default_registry  # noqa: E402
-from .runner import run_task  # noqa: E402
-from .spec.base import BBRead, BBWrite, NodeSpec, Spec  # noqa: E402
-from .spec.loader import load_task  # noqa: E402
+
+#: The public names and the modules they live in, imported on first use (PEP 562): ``bt validate``
+#: never imports the runner, nor ``bt run`` the schema tools, for a name it does not use.
+_LAZY = {
+    "load_task": ".spec.loader", "build_tree": ".builder", "run_task": ".runner", "Registry": ".registry",
+    "default_registry": ".registry", "NodeSpec": ".spec.base", "Spec": ".spec.base", "BBRead": ".spec.base",
+    "BBWrite": ".spec.base",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        from importlib import import_module
+
+        value = getattr(import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "load_task", "build_tree", "run_task", "Registry", "default_registry", "TaskError",

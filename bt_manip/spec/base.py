@@ -23,7 +23,7 @@ _BB_REF = re.compile(BB_REF_PATTERN)
 class Spec(BaseModel):
     """Every model of the task language: unknown keys are errors, values are immutable."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, defer_build=True)
 
 
 @dataclass(frozen=True)
