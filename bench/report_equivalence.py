@@ -16,19 +16,22 @@ import json
 import sys
 from pathlib import Path
 
-from _util import TASKS
+from _util import ROOT, TASKS
 
 import bt_manip
 
 DEFAULT_TASKS = "pick_cup,pick_and_place_cup,clear_table,handover_cup"
 
 
-def strip_wall(value):
-    """The report without its wall-time fields (any key with ``wall`` in its name)."""
+def strip_wall(value, root: str = str(ROOT)):
+    """The report without its wall-time fields (any key with ``wall`` in its name), and with the
+    paths of files in the repository relative to it (two checkouts compare equal)."""
     if isinstance(value, dict):
-        return {k: strip_wall(v) for k, v in value.items() if "wall" not in k}
-    if isinstance(value, list):
-        return [strip_wall(v) for v in value]
+        return {k: strip_wall(v, root) for k, v in value.items() if "wall" not in k}
+    if isinstance(value, (list, tuple)):
+        return [strip_wall(v, root) for v in value]
+    if isinstance(value, str):
+        return value.replace(root + "/", "")
     return value
 
 

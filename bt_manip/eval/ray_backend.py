@@ -16,7 +16,7 @@ from collections import deque
 from typing import Callable, Iterable
 
 from ..errors import TaskError
-from .episode import EpisodeJob, exception_row, run_episode, safe_episode
+from .episode import EpisodeJob, exception_row, run_episode
 
 INSTALL_HINT = "the ray backend needs ray: pip install 'bt_manip[ray]'"
 
@@ -54,7 +54,9 @@ def check_reachable(address: str, timeout_s: float = 5.0) -> None:
 
 
 def _ray_episode(job: EpisodeJob, episode) -> dict:
-    return safe_episode(job, episode)
+    from .worker import run_job
+
+    return run_job(job, episode)
 
 
 def run_ray(

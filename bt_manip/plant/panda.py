@@ -17,7 +17,12 @@ the same cap.
 
 from __future__ import annotations
 
+import atexit
 import math
+import os
+import re
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,6 +77,30 @@ def _max_row_norm(d: np.ndarray) -> float:
     every physics step): numpy's row norm is ``sqrt(add.reduce(d * d, axis=1))``, and the square
     root, being monotonic and exactly rounded, commutes with the maximum."""
     return math.sqrt(float(np.add.reduce(d * d, axis=1).max()))
+
+
+try:  # the gufunc under np.linalg.solve for a vector right-hand side (numpy >= 2: numpy.linalg._umath_linalg)
+    from numpy.linalg import _umath_linalg as _LINALG
+
+    _SOLVE1 = _LINALG.solve1
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+    _SOLVE1 = None
+_CLIP = getattr(getattr(np, "_core", None), "umath", None)
+_CLIP = getattr(_CLIP, "clip", None) or np.clip  # the ufunc ndarray.clip calls, without its wrapper
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.linalg.solve(a, b)`` for a float64 square ``a`` and vector ``b``: the same LAPACK call
+    (gesv through numpy's gufunc), so the same values bit for bit, without the wrapper's checks
+    (a quarter of the cost; this runs at every physics step). A singular ``a`` raises
+    ``np.linalg.LinAlgError``, as ``np.linalg.solve`` does."""
+    if _SOLVE1 is None:
+        return np.linalg.solve(a, b)
+    with np.errstate(invalid="raise", over="ignore", divide="ignore", under="ignore"):
+        try:
+            return _SOLVE1(a, b, signature="dd->d")
+        except FloatingPointError:
+            raise np.linalg.LinAlgError("Singular matrix") from None
 
 
 # Constant arguments of the per-step motor command (built once, not at every physics step).
@@ -225,14 +254,45 @@ class Motion:
         return self.s >= self.length
 
 
+_KINEMATIC_URDFS: dict[str, str] = {}
+
+
+def kinematic_urdf(urdf: str) -> str:
+    """``urdf`` (a path in pybullet_data) without its ``<visual>`` elements, written once per process
+    to a temporary file; mesh paths are made absolute. The kinematic copy is never rendered, and its
+    links, joints, inertias and collision shapes are the file's own, so its forward and inverse
+    kinematics and its collision boxes are those of ``urdf``; loading it skips the visual meshes,
+    four fifths of loading the Panda (~55 ms of CPU per episode). ``urdf`` itself when anything
+    fails."""
+    if urdf in _KINEMATIC_URDFS:
+        return _KINEMATIC_URDFS[urdf]
+    out = urdf
+    try:
+        src_path = os.path.join(pybullet_data.getDataPath(), urdf)
+        with open(src_path, encoding="utf-8") as fh:
+            text = fh.read()
+        here = os.path.dirname(os.path.abspath(src_path))
+        text = re.sub(r"<visual>.*?</visual>", "", text, flags=re.S).replace("package://", here + os.sep)
+        tmp = tempfile.mkdtemp(prefix="bt_manip-kin-")
+        atexit.register(shutil.rmtree, tmp, True)
+        out = os.path.join(tmp, os.path.basename(urdf))
+        with open(out, "w", encoding="utf-8") as fh:
+            fh.write(text)
+    except OSError:
+        out = urdf
+    _KINEMATIC_URDFS[urdf] = out
+    return out
+
+
 class KinematicModel:
-    """A copy of the robot in its own physics client, used for IK checks without moving the robot."""
+    """A copy of the robot in its own physics client, used for IK checks without moving the robot
+    (loaded without its visual meshes: see :func:`kinematic_urdf`)."""
 
     def __init__(self, urdf: str, base_pos, base_orn):
         self.client = p.connect(p.DIRECT)
         p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
         self.body = p.loadURDF(
-            urdf, base_pos, base_orn, useFixedBase=True, physicsClientId=self.client
+            kinematic_urdf(urdf), base_pos, base_orn, useFixedBase=True, physicsClientId=self.client
         )
         info = [p.getJointInfo(self.body, j, physicsClientId=self.client) for j in ARM_JOINTS]
         self.lower = np.array([i[8] for i in info]) + JOINT_MARGIN_RAD
@@ -313,7 +373,19 @@ class Panda:
         p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=50, physicsClientId=c)
         p.enableJointForceTorqueSensor(self.body, HAND_JOINT, True, physicsClientId=c)
         self.kin = KinematicModel(self.URDF, base_pos, base_orn)
+        self._init_state()
 
+    def reset(self) -> None:
+        """Back to the state :meth:`__init__` leaves (joints at home, fingers open, no move, no cap,
+        the same motor commands), for a world that is reused (see ``Plant.reuse_worlds``)."""
+        c = self.client
+        for j, q in zip(ARM_JOINTS, Q_HOME):
+            p.resetJointState(self.body, j, q, physicsClientId=c)
+        for j in FINGER_JOINTS:
+            p.resetJointState(self.body, j, FINGER_MAX_M, physicsClientId=c)
+        self._init_state()
+
+    def _init_state(self) -> None:
         self.q_target = np.array(Q_HOME, dtype=float)
         self.motion: Motion | None = None
         self.joint_motion: dict | None = None
@@ -621,7 +693,7 @@ class Panda:
             self.body, TCP_LINK, np.asarray(pos, dtype=float).tolist(), np.asarray(orn, dtype=float).tolist(),
             maxNumIterations=5, residualThreshold=1e-5, physicsClientId=self.client,
         )
-        return np.array(sol[:7]).clip(self.lower, self.upper)  # np.clip's ufunc, without its wrapper
+        return _CLIP(np.array(sol[:7]), self.lower, self.upper)
 
     def _posture(self, q: np.ndarray) -> np.ndarray:
         """Pull ``q`` a little toward the home posture in the null space of the TCP Jacobian.
@@ -638,10 +710,10 @@ class Panda:
         # The null-space projection (I - J+ J) v as v - J^T (J J^T)^-1 J v: the same vector, a 6x6
         # solve instead of an SVD (a quarter of the cost); the SVD only at a singular J.
         try:
-            dq = v - J.T @ np.linalg.solve(J @ J.T, J @ v)
+            dq = v - J.T @ _solve(J @ J.T, J @ v)
         except np.linalg.LinAlgError:
             dq = v - np.linalg.pinv(J) @ (J @ v)
-        return (q + dq).clip(self.lower, self.upper)
+        return _CLIP(q + dq, self.lower, self.upper)
 
     def _apply_arm(self, dq_ff: np.ndarray) -> None:
         p.setJointMotorControlArray(

@@ -139,8 +139,23 @@ class WristSensor:
         return float(np.linalg.norm(self.force))
 
 
+#: Worlds of closed plants kept for the next plant of the same static scene (``Plant.reuse_worlds``):
+#: key -> (client, plane, table, arm, saved state id).
+_WORLDS: dict[tuple, tuple] = {}
+
+
 class Plant:
     """A pybullet world for one episode. Deterministic for a given scene and seed."""
+
+    #: Keep the world of a closed plant (the physics client with the floor, the table and the arm,
+    #: and the arm's kinematic copy) for the next plant of a scene with the same floor, table, arm
+    #: and physics in this process, instead of loading them again (~0.1 s of CPU an episode).
+    #: ``close()`` then removes every other body, in the reverse order of their creation, and
+    #: restores the state saved when the world was built; the next plant resets the arm as a new one
+    #: starts. Only scenes without people or a handover partner (their constraints and collision
+    #: filters) are reused. Evaluation workers set this; ``tests/test_plant_reuse.py`` checks that a
+    #: reused world gives every episode's report, field for field, as a new one does.
+    reuse_worlds = False
 
     def __init__(self, scene: LoadedScene, seed: int = 0, gui: bool = False):
         self.scene = scene
@@ -150,24 +165,32 @@ class Plant:
         streams = np.random.SeedSequence(self.seed).spawn(3)
         sensor_rng, camera_rng, partner_rng = (np.random.default_rng(s) for s in streams)
         self.gui = gui
-        self.client = p.connect(p.GUI if gui else p.DIRECT)
-        c = self.client
         ph = self.spec.physics
         self.dt = ph.time_step_s
-        p.resetSimulation(physicsClientId=c)
-        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
-        p.setGravity(0, 0, -ph.gravity_mps2, physicsClientId=c)
-        p.setTimeStep(self.dt, physicsClientId=c)
-        p.setPhysicsEngineParameter(
-            numSolverIterations=ph.solver_iterations, deterministicOverlappingPairs=1, physicsClientId=c
-        )
-        self.plane = p.loadURDF("plane.urdf", physicsClientId=c)
         t = self.spec.table
-        self.table = p.loadURDF(scene.resolve(t.urdf), t.position_m, useFixedBase=True, physicsClientId=c)
-        self.table_top_z = t.top_height_m
-        self._check_table()
         r = self.spec.robot
-        self.arm = Panda(c, r.base_position_m, tuple(quat_from_yaw(r.base_yaw_rad)), r.finger_friction)
+        self.table_top_z = t.top_height_m
+        self._world_key = self._reuse_key() if self.reuse_worlds and not gui else None
+        world = _WORLDS.pop(self._world_key, None) if self._world_key is not None else None
+        if world is not None and p.isConnected(world[0]):
+            self.client, self.plane, self.table, self.arm, self._world_state = world
+            self.arm.reset()
+        else:
+            self.client = p.connect(p.GUI if gui else p.DIRECT)
+            c = self.client
+            p.resetSimulation(physicsClientId=c)
+            p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+            p.setGravity(0, 0, -ph.gravity_mps2, physicsClientId=c)
+            p.setTimeStep(self.dt, physicsClientId=c)
+            p.setPhysicsEngineParameter(
+                numSolverIterations=ph.solver_iterations, deterministicOverlappingPairs=1, physicsClientId=c
+            )
+            self.plane = p.loadURDF("plane.urdf", physicsClientId=c)
+            self.table = p.loadURDF(scene.resolve(t.urdf), t.position_m, useFixedBase=True, physicsClientId=c)
+            self._check_table()
+            self.arm = Panda(c, r.base_position_m, tuple(quat_from_yaw(r.base_yaw_rad)), r.finger_friction)
+            self._world_state = p.saveState(physicsClientId=c) if self._world_key is not None else None
+        c = self.client
         self.robot = self.arm.body
         self.objects: dict[str, PlantObject] = {}
         self._place_objects()
@@ -413,10 +436,53 @@ class Plant:
         f = self.arm.finger_forces()
         return float(max(0.0, min(f)))
 
+    def _reuse_key(self) -> tuple | None:
+        """What a reused world must match: physics, floor, table and arm; None for a scene whose
+        people or handover partner leave constraints and collision filters behind."""
+        s = self.spec
+        if s.humans or s.handover_partner is not None:
+            return None
+        ph, t, r = s.physics, s.table, s.robot
+        return (ph.time_step_s, ph.gravity_mps2, ph.solver_iterations, str(self.scene.resolve(t.urdf)),
+                tuple(t.position_m), tuple(r.base_position_m), r.base_yaw_rad, r.finger_friction)
+
     def close(self) -> None:
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
+        c = self.client
+        if self._world_key is not None and p.isConnected(c) and self._world_state is not None:
+            # Keep the world: every body but the floor, the table and the arm goes, the last made
+            # first (pybullet then hands the next plant the same body ids a new world would), and
+            # the arm's state as it was built comes back.
+            static = {self.plane, self.table, self.robot}
+            ids = sorted((p.getBodyUniqueId(i, physicsClientId=c) for i in range(p.getNumBodies(physicsClientId=c))),
+                         reverse=True)
+            for body in ids:
+                if body not in static:
+                    p.removeBody(body, physicsClientId=c)
+            p.restoreState(stateId=self._world_state, physicsClientId=c)
+            old = _WORLDS.pop(self._world_key, None)
+            if old is not None:
+                Plant._discard(old)
+            _WORLDS[self._world_key] = (c, self.plane, self.table, self.arm, self._world_state)
+            return
         self.arm.close()
-        if p.isConnected(self.client):
-            p.disconnect(self.client)
+        if p.isConnected(c):
+            p.disconnect(c)
+
+    @staticmethod
+    def _discard(world: tuple) -> None:
+        client, _, _, arm, _ = world
+        arm.close()
+        if p.isConnected(client):
+            p.disconnect(client)
+
+    @staticmethod
+    def drop_worlds() -> None:
+        """Close every world kept for reuse."""
+        while _WORLDS:
+            Plant._discard(_WORLDS.popitem()[1])
 
     def __enter__(self) -> "Plant":
         return self
