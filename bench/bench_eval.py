@@ -6,12 +6,14 @@ command (``python -m bt_manip eval TASK -n N -j 1`` with its default ``--record 
 after the other, ``--repeats`` times interleaved. The figure is the whole command's CPU time (user
 + system of it and its worker processes, from ``getrusage`` of the children, process start to exit):
 episodes per CPU-second = N / CPU seconds, median of the repeats. The per-episode results must be
-the same both ways (seed, outcome, sim time, peak force, final object poses).
+the same both ways (seed, outcome, sim time, peak force, final object poses). Both trees' bytecode
+is compiled first, as an installed package has it.
 """
 
 from __future__ import annotations
 
 import argparse
+import compileall
 import io
 import json
 import os
@@ -74,6 +76,8 @@ def main() -> int:
         base = Path(tmp) / "base"
         extract(args.base, base)
         trees = {"today": base, "this tree": ROOT}
+        for tree in trees.values():  # both with their bytecode, as installed packages have it
+            compileall.compile_dir(str(tree / "bt_manip"), quiet=1)
         for task in args.tasks.split(","):
             n = int(per.get(task, args.episodes if not per else 4))
             cpu: dict[str, list[float]] = {k: [] for k in trees}

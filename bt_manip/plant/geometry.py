@@ -86,7 +86,8 @@ class SlerpPath:
     def __call__(self, u: float) -> np.ndarray:
         if self.linear:
             q = self.q1 + u * self.dq
-            return q / np.linalg.norm(q)
+            # np.linalg.norm of a real vector is sqrt(x.dot(x)): the same value, without its checks
+            return q / math.sqrt(q.dot(q))
         th = self.th
         return (math.sin((1 - u) * th) * self.q1 + math.sin(u * th) * self.q2) / self.s
 
