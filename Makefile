@@ -23,7 +23,8 @@ test: $(STAMP)
 clean:
 	rm -rf $(VENV) runs .pytest_cache
 
-# Benchmarks (bench/bench_*.py), printed and kept in runs/bench/latest.txt.
+# Benchmarks (bench/bench_*.py), in CPU time, printed and kept in runs/bench/latest.txt; the last
+# table lists every target of every benchmark and whether it holds. BENCH=loop runs bench_loop.py only.
 .PHONY: bench
 bench: $(STAMP)
-	$(BIN)/python bench/run_all.py
+	$(BIN)/python bench/run_all.py $(if $(BENCH),-k $(BENCH))

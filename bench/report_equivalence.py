@@ -52,14 +52,16 @@ def main() -> int:
     group.add_argument("--write", metavar="DIR")
     group.add_argument("--against", metavar="DIR")
     ap.add_argument("--tasks", default=DEFAULT_TASKS)
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1")
+    ap.add_argument("--seed-list", help="these seeds instead (comma-separated)")
     args = ap.parse_args()
+    seeds = [int(s) for s in args.seed_list.split(",")] if args.seed_list else list(range(args.seeds))
     out = Path(args.write or args.against)
     out.mkdir(parents=True, exist_ok=True)
     bad = 0
     for name in args.tasks.split(","):
         spec = bt_manip.load_task(TASKS / f"{name}.yaml")
-        for seed in range(args.seeds):
+        for seed in seeds:
             # Through JSON, as a report file holds it (tuples become lists, as in write_report).
             rep = json.loads(json.dumps(strip_wall(bt_manip.run_task(spec, seed=seed)), default=str))
             f = out / f"{name}-seed{seed}.json"
