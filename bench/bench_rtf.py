@@ -15,7 +15,7 @@ with every object where the run left it (the same physics, bit for bit); its tim
 the episode's physics alone.
 
 A floor: the replay's time plus the render time of the camera frames the run took (pybullet's
-renderer, measured inside the run) is what a tick loop would cost with no code of its own at all:
+renderer, its CPU time measured inside the run) is what a tick loop would cost with no code of its own at all:
 no tree, no IK, no safety monitor, no point fit, no grasp planning. ``floor/raw`` is the best
 ``loop/raw`` any controller could reach on this scene and camera. The idle-stepping baseline has
 no target: ``bench_loop.py`` compares the loop with the two references a user would (a plain
@@ -62,9 +62,20 @@ class CommandRecorder:
         self._orig: dict = {}
 
     def on_start(self, run) -> None:
-        self.render_ms: list[float] = []
-        run.plant.frame_hooks.append(lambda frame: self.render_ms.append(frame.render_ms))
-        client, events = run.plant.client, self.events
+        self.render_ms: list[float] = []  # CPU ms of each getCameraImage of the run
+        client, events, render_ms = run.plant.client, self.events, self.render_ms
+        render = p.getCameraImage
+        self._orig["getCameraImage"] = render
+
+        def timed_render(*a, **k):
+            t0 = time.process_time()
+            try:
+                return render(*a, **k)
+            finally:
+                if k.get("physicsClientId", 0) == client:
+                    render_ms.append(1000.0 * (time.process_time() - t0))
+
+        p.getCameraImage = timed_render
         for name in self.NAMES:
             fn = getattr(p, name)
             self._orig[name] = fn

@@ -1,6 +1,6 @@
 """Run every ``bench/bench_*.py`` in turn, print what each prints, and keep a copy of it all.
 
-Usage: ``python bench/run_all.py [-k SUBSTRING]`` (``make bench``). Each benchmark runs in its own
+Usage: ``python bench/run_all.py [-k SUBSTRING[,SUBSTRING...]]`` (``make bench [BENCH=...]``). Each benchmark runs in its own
 process. A missed target is a figure, not an error; a benchmark that crashes makes the exit code 1.
 At the end, one table of every target of every benchmark (the ``[target]`` lines they print) and
 whether it holds. The whole output is also written to ``runs/bench/latest.txt``.
@@ -20,10 +20,12 @@ from _util import ROOT, TARGET_PREFIX, machine, table
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("-k", dest="select", default="", help="run only benchmarks whose file name contains this")
+    ap.add_argument("-k", dest="select", default="",
+                    help="run only benchmarks whose file name contains this (or one of these, comma-separated)")
     args = ap.parse_args()
     here = Path(__file__).resolve().parent
-    files = [f for f in sorted(here.glob("bench_*.py")) if args.select in f.name]
+    wanted = args.select.split(",")
+    files = [f for f in sorted(here.glob("bench_*.py")) if any(w in f.name for w in wanted)]
     out_path = ROOT / "runs" / "bench" / "latest.txt"
     out_path.parent.mkdir(parents=True, exist_ok=True)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
