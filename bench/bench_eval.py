@@ -95,11 +95,11 @@ def main() -> int:
                 rows.append([task, k, n, " ".join(f"{c:.1f}" for c in cpu[k]), f"{n / rate[k]:.2f}",
                              f"{n / rate[k] / n:.3f}", f"{rate[k]:.2f}", "" if k == "today" else
                              f"{rate[k] / rate['today']:.2f}x", "" if k == "today" else ("yes" if same else "NO")])
-            rows.append(["", "", "", "", "", "", "", "", ""])
+            print(table(["task", "way", "episodes", "CPU s per repeat", "median CPU s", "CPU s/episode",
+                         "episodes/CPU-s", "speed-up", "same results"], rows))
+            rows.clear()
             print(target_line(f"bt eval episodes per CPU-second {task}, this tree / today", rate["this tree"] / rate["today"],
                               ">=", TARGET, "x"), flush=True)
-    print(table(["task", "way", "episodes", "CPU s per repeat", "median CPU s", "CPU s/episode",
-                 "episodes/CPU-s", "speed-up", "same results"], rows[:-1]))
     return 0 if ok else 1
 
 
