@@ -27,7 +27,7 @@ class Spec(BaseModel):
     """Every model of the task language: unknown keys are errors, values are immutable, and every
     number is finite (NaN and infinity are refused, also when a model is built from Python data)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True)
 
 
 @dataclass(frozen=True)
