@@ -327,11 +327,12 @@ class _Handover:
         self.partner = pl.partner.report()
 
 
-def test_handover_slipped_on_the_way_when_the_cup_catches_on_an_unseen_rail(write_task):
+def test_handover_stops_when_the_held_cup_catches_on_an_unseen_rail(write_task):
     """Offered 40 cm along -y, the cup is carried across 3 cm above the handover height: its bottom
-    2 cm below the top of an 8 cm rail the camera does not know of. The rail holds the cup back; it
-    turns about the finger contacts and is pulled out of the grip, below the force limit. Without
-    the rail the cup gets there and the person takes it."""
+    2 cm below the top of an 8 cm rail the camera does not know of. What the arm carries counts as
+    the arm: the held cup touching the rail is a collision, an emergency stop naming the pair, before
+    the rail can pull the cup out of the grip. Without the rail the cup gets there and the person
+    takes it."""
     steps = """\
         - close_gripper: {max_force_n: 20}
         - lift:          {height_m: 0.03}
@@ -345,14 +346,13 @@ def test_handover_slipped_on_the_way_when_the_cup_catches_on_an_unseen_rail(writ
         r = run_task(task(write_task, scene(write_task, CUP % (0.5, 0.1), extra=extra), PICK, steps), observers=[watch])
         runs[label] = (r, watch)
     r, watch = runs["rail"]
-    assert r["exit_code"] == 1 and reasons(r) == [("handover", "SLIPPED")], r["failure"]
+    assert r["exit_code"] == 3 and reasons(r) == [("handover", "ESTOP")], r["failure"]
     assert r["failure"]["node"] == "tree.sequence[5].handover"
-    assert r["failure"]["message"] == "cup left the fingers on the way"
-    # Left behind against the rail's near side (y -0.09), tipped onto it; the person never reached.
+    ev = r["safety"]["events"][0]
+    assert ev["cause"] == "collision" and ev["detail"].startswith("cup (held) touched rail, normal force "), ev
+    # Stopped at the rail's near side (y -0.09), short of the person, who never reached.
     cup = r["objects"]["cup"]
-    assert -0.09 < cup["position_m"][1] < -0.09 + 0.05 and tilt_deg(cup) > 10
-    assert watch.touching == (False, False) and watch.partner["state"] == "rest"
-    assert not r["safety"]["estop"] and r["safety"]["peak_force_n"] < 50  # felt, but under the limit
+    assert cup["position_m"][1] > -0.09 and watch.partner["state"] == "rest"
     r, watch = runs["clear"]
     assert r["exit_code"] == 0 and reasons(r) == [], r["failure"]
     assert watch.partner["caught"] and r["objects"]["cup"]["position_m"][1] < -0.8
