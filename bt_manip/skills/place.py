@@ -54,6 +54,15 @@ STEADY_S = 0.05
 TOUCH_FORCE_N = 0.01
 #: The gripper's full opening (m).
 STROKE_M = 2 * FINGER_MAX_M
+#: How long (s) the touch must hold, in the wrist's median-filtered signal (the one the safety
+#: monitor reads) and with the arm not yielding to a force, before the object is let go; a touch
+#: lost for as long (the arm yielded and lifted it, or a single-step spike stopped the descent in
+#: the air) lowers it again.
+CONFIRM_S = 0.1
+#: The filtered rise (as a fraction of ``contact_force_n``) that counts as still touching. Below the
+#: stop threshold, so that a surface that gives (a foam pad) and was felt just past the threshold
+#: still counts: the touch is judged with a margin, not at the level that stopped the descent.
+HOLD_FRACTION = 0.5
 
 
 def finger_touch(plant, body: int) -> tuple[float, float] | None:
@@ -68,15 +77,22 @@ def finger_touch(plant, body: int) -> tuple[float, float] | None:
 
 
 class ContactWatch:
-    """Step hook: stops the descent at the second physics step in a row whose upward wrist force
-    rose by more than ``threshold_n`` over the baseline; the arm is sent back to where it measures
-    it is, so the position controller does not keep pressing towards the lagging command.
+    """Step hook: stops the descent at the first physics step whose upward wrist force rose by
+    more than ``threshold_n`` over the baseline, holding the arm where it measures it is; from then
+    on it tracks whether the touch holds (:attr:`touch_s`, :attr:`lost_s`).
 
-    The force is the sensor's reading of each step (tared), not the running median the safety
-    monitor uses: that lags two steps, and a stiffly held heavy box was pressed into the table with
-    70-100 N before the median showed the touch; the safety layer then yielded and lifted it 4-5 mm
-    off again before the release (2.5 and 2.6 kg boxes). Two steps in a row reject a
-    single-sample spike.
+    The stop reads the sensor's value of each step (tared), not the running median the safety
+    monitor uses: the arm's position servo keeps the commanded speed against a rigid surface, so
+    the force rises within one step to what the grip's friction bears (~110 N with a 3 kg box held
+    at 40 N), and every step it goes on pressing shows in the monitor's median of five. Stopping at
+    the first step leaves two or three such steps, which the median rejects (measured over eight
+    contact phases with 3 kg: filtered peak 4-22 N against the 50 N force limit); waiting for a
+    second step left four, and at some phases the median crossed the limit and the arm yielded
+    off the table (51-69 N) or latched an e-stop (80 N). A step over the threshold that is a
+    spike, not a touch, only pauses the descent: the release waits for the filtered signal.
+
+    The arm holds at the measured pose, not above it: a hold above the contact point lifts the
+    object off the surface again before the release.
 
     Accelerating the load takes a force too: starting the descent at 0.5 m/s^2 lowers the upward
     force by (load + hand) x a, and the servo overshoots the commanded acceleration (measured: the
@@ -85,13 +101,17 @@ class ContactWatch:
     :data:`STEADY_S`, taken again after every change of speed (the start, a protective stop and its
     resume); while the speed changes, and until the new baseline, a rise counts only beyond
     ``threshold_n`` plus twice the inertial force of the commanded acceleration (measured with a
-    3 kg box: 2.9 N against 6.0 N; at constant speed within 0.5 N of the baseline)."""
+    3 kg box: 2.9 N against 6.0 N; at constant speed within 0.5 N of the baseline).
 
-    def __init__(self, plant, threshold_n: float, motion, load_kg: float, backoff_m: float = 0.001):
+    After the stop, :attr:`touch_s` is how long the median-filtered rise has stayed at or above
+    ``HOLD_FRACTION x threshold_n`` with the arm not yielding to a force, and :attr:`lost_s` how
+    long it has stayed below (not yielding either); both count whole physics steps."""
+
+    def __init__(self, plant, threshold_n: float, motion, load_kg: float):
         self.plant = plant
         self.threshold_n = threshold_n
+        self.hold_n = HOLD_FRACTION * threshold_n
         self.motion = motion
-        self.backoff_m = backoff_m
         self.allowance_n = 2.0 * (max(0.0, load_kg) + HAND_MASS_KG) * motion.accel_mps2
         self.base = self._reading(plant)
         self.armed = False
@@ -101,7 +121,9 @@ class ContactWatch:
         self.t_contact: float | None = None
         self.rise_n = 0.0
         self.peak_n = 0.0
-        self.over = 0
+        self.touch_s = 0.0
+        self.lost_s = 0.0
+        self.filtered_rise_n = 0.0
 
     @staticmethod
     def _reading(plant) -> np.ndarray:
@@ -120,24 +142,31 @@ class ContactWatch:
                 self.base = self._reading(plant)
                 self.armed = True
                 self.t_armed = plant.sim_time
-                self.over = 0
             self._v = v
         rise = float(self._reading(plant)[2] - self.base[2])
         self.rise_n = rise
         if self.t_contact is not None:
             self.peak_n = max(self.peak_n, rise)
+            self.filtered_rise_n = f = float(plant.wrist.external[2] - self.base[2])
+            if plant.arm.impedance.active:  # yielding to a force: neither a touch nor its loss
+                self.touch_s = self.lost_s = 0.0
+            elif f >= self.hold_n:
+                self.touch_s += plant.dt
+                self.lost_s = 0.0
+            else:
+                self.lost_s += plant.dt
+                self.touch_s = 0.0
             return
         limit = self.threshold_n if self.armed else self.threshold_n + self.allowance_n
-        self.over = self.over + 1 if rise > limit else 0
-        if self.over >= 2:  # two physics steps in a row: not a single-sample spike
+        if rise > limit:
             self.t_contact = plant.sim_time
             self.peak_n = rise
             arm = plant.arm
             pos, _ = arm.tcp_pose()
-            # Restart the command from the measured pose: the lagging command below it would keep
-            # pressing until a move from there had climbed back.
+            # Hold from the measured pose: the lagging command below it would keep pressing until
+            # a move from there had arrived.
             arm.cmd_pos = pos.copy()
-            arm.move_to(pos + np.array([0.0, 0.0, self.backoff_m]), arm.cmd_orn.copy(), 0.02)
+            arm.move_to(pos, arm.cmd_orn.copy(), 0.02)
 
 
 class Place(Skill):
@@ -176,6 +205,7 @@ class Place(Skill):
         self.t0 = self.active_now()
         self.held = self.plant.grasped_body()
         self.watch: ContactWatch | None = None
+        self.touches = 0
         self.state = "refuse" if self.held is None else "fast"
         if self.state == "fast":
             self.held_width = arm.gripper_width()
@@ -228,6 +258,15 @@ class Place(Skill):
         self.t_state = self.now()
         self.plant.arm.set_gripper(self.spec.open_width_m, self.ctx.safety.max_grip_force_n)
 
+    def _lower(self) -> None:
+        """The slow descent to the lowest pose, with a new contact watch (baseline at its speed)."""
+        arm = self.plant.arm
+        self.motion = arm.move_to(self.lowest, self.orn, self.spec.contact_speed_mps)
+        load_kg = max(0.0, -float(self.plant.wrist.external[2])) / self.plant.spec.physics.gravity_mps2
+        self.watch = ContactWatch(self.plant, self.spec.contact_force_n, self.motion, load_kg)
+        self.plant.step_hooks.append(self.watch)
+        self.touches += 1
+
     def poll(self) -> Status:
         arm = self.plant.arm
         if self.state == "refuse":
@@ -245,12 +284,13 @@ class Place(Skill):
             self.cancel()
             return self.fail("TIMEOUT", f"place not done after {self.spec.timeout_s:.1f} s (state {self.state})")
         w = self.watch
-        if self.state in ("fast", "slow"):
+        if self.state in ("fast", "slow", "touch"):
             if self.plant.grasped_body() != self.held:
                 self.cancel()
                 return self.fail("SLIPPED", f"{self.plant.body_name(self.held)} left the fingers before it was down")
+        if self.state in ("fast", "slow"):
             if w is not None and w.t_contact is not None:
-                self.state = "settle"
+                self.state = "touch"
                 self.t_state = self.now()
             elif self.motion.state == "failed":
                 self.cancel()
@@ -261,15 +301,21 @@ class Place(Skill):
                     self.state = "slow"
                     if self.spec.soft_grip:
                         self._soften()
-                    self.motion = arm.move_to(self.lowest, self.orn, self.spec.contact_speed_mps)
-                    load_kg = max(0.0, -float(self.plant.wrist.external[2])) / self.plant.spec.physics.gravity_mps2
-                    self.watch = w = ContactWatch(self.plant, self.spec.contact_force_n, self.motion, load_kg)
-                    self.plant.step_hooks.append(w)
+                    self._lower()
                 else:
                     self._release(f"target height reached without contact (force rise {w.rise_n:.1f} N)")
-        if self.state == "settle" and self.now() - self.t_state >= 0.1:
-            self._release(f"contact at t={w.t_contact:.2f} s, {self.surface_gap() * 1000:+.1f} mm from the expected "
-                          f"surface, peak rise {w.peak_n:.1f} N (unfiltered, per step)")
+        if self.state == "touch":
+            if w.touch_s >= CONFIRM_S - 1e-9:
+                self._release(f"contact at t={w.t_contact:.2f} s, {self.surface_gap() * 1000:+.1f} mm from the expected "
+                              f"surface, peak rise {w.peak_n:.1f} N (unfiltered, per step); touch held "
+                              f"{w.filtered_rise_n:.1f} N (filtered) for {CONFIRM_S:.2f} s"
+                              + (f", after {self.touches} descents" if self.touches > 1 else ""))
+            elif w.lost_s >= CONFIRM_S - 1e-9:
+                # Stopped in the air (a spike), or the arm yielded and lifted the object off:
+                # lower it again from where the arm is.
+                self._unhook()
+                self.state = "slow"
+                self._lower()
         if self.state == "release":
             width = arm.gripper_width()
             touch = finger_touch(self.plant, self.held)
