@@ -1,15 +1,17 @@
-# Quick start: `make demo` and `make test`. Both create .venv once and reuse it.
+# Quick start: `make demo` and `make test`. Both create .venv once and reuse it, installing the exact
+# versions of requirements.lock (`make lock` makes it anew from pyproject.toml's ranges).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
 
-.PHONY: demo test clean venv
+.PHONY: demo test clean venv lock test-lowest
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[dev]'
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -21,7 +23,44 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) $(LOCK_VENV) $(LOWEST_VENV) runs .pytest_cache
+
+# The lock file: the newest versions pyproject.toml allows (with the dev extras), resolved in a
+# fresh venv and frozen. Run it to upgrade, then `make test`, and commit requirements.lock.
+LOCK_VENV := .venv-lock
+lock:
+	rm -rf $(LOCK_VENV)
+	$(PYTHON) -m venv $(LOCK_VENV)
+	$(LOCK_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LOCK_VENV)/bin/python -m pip install --quiet -e '.[dev]'
+	{ echo "# Exact versions \`make demo\` and \`make test\` install (pip install -c requirements.lock -e '.[dev]')."; \
+	  echo "# Made on Python $$($(LOCK_VENV)/bin/python -c 'import platform; print(platform.python_version(), platform.machine())') by \`make lock\`, which resolves pyproject.toml's ranges afresh"; \
+	  echo "# in a new venv; see README \"Installing and upgrading dependencies\"."; \
+	  $(LOCK_VENV)/bin/python -m pip freeze --exclude-editable | grep -v -e '^#' -e '^-e '; } > $(LOCK).tmp
+	mv $(LOCK).tmp $(LOCK)
+	rm -rf $(LOCK_VENV)
+
+# The lowest versions pyproject.toml allows for its direct dependencies (uv's lowest-direct
+# resolution; wheels only), checked by a fast part of the suite: the task language and its
+# validation (py_trees, pydantic, pyyaml), the schema (jsonschema), the recorders (rerun-sdk,
+# pyarrow, pillow, mcap, mcap-ros2-support) and a pick on the plant (pybullet, numpy, scipy).
+# ray is left out (its backend has its own tests in the main suite).
+LOWEST_VENV := .venv-lowest
+LOWEST_STAMP := $(LOWEST_VENV)/.installed
+UV_VERSION := 0.13.15
+LOWEST_TESTS := tests/test_yaml_errors.py tests/test_lang_tasks.py tests/test_lang_tools.py \
+	tests/test_log_mcap.py tests/test_log_recording.py tests/test_pick_cup.py
+
+$(LOWEST_STAMP): pyproject.toml
+	test -x $(LOWEST_VENV)/bin/python || $(PYTHON) -m venv $(LOWEST_VENV)
+	$(LOWEST_VENV)/bin/python -m pip install --quiet 'uv==$(UV_VERSION)'
+	$(LOWEST_VENV)/bin/uv pip install --quiet --python $(LOWEST_VENV)/bin/python --resolution lowest-direct \
+		--only-binary :all: -e '.[test]'
+	touch $(LOWEST_STAMP)
+
+test-lowest: $(LOWEST_STAMP)
+	$(LOWEST_VENV)/bin/python -m pip list 2>/dev/null | grep -i -E '^(py.trees|pybullet|numpy|pydantic|pyyaml|rerun-sdk|pyarrow|scipy|tqdm|mcap|mcap-ros2-support|pytest|jsonschema|pillow) '
+	$(LOWEST_VENV)/bin/python -m pytest -p no:cacheprovider $(LOWEST_TESTS)
 
 # Benchmarks (bench/bench_*.py), printed and kept in runs/bench/latest.txt.
 .PHONY: bench
