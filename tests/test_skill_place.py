@@ -64,13 +64,13 @@ def test_heavy_box_is_set_down_not_dropped(write_task, mass_kg):
     let go once they stand on it.
 
     Starting the slow last centimetre accelerates the box and the hand down: the wrist then carries
-    less, (m + 1 kg) x the servo's 0.5-0.7 m/s^2, and the stop of the fast phase still rang in the
-    baseline taken at its end (1.4 N off with 1.5 kg). Against that baseline the 2 N contact rise
-    was "felt" 1 cm above the table: the boxes were released in the air and fell 8.4, 9.1 and
-    9.1 mm ("contact ... +10.9 / +10.9 / +11.0 mm from the expected surface"). With the baseline
-    taken at constant speed, the 2.5 kg box was felt at the table but only through the wrist
-    signal's running median, two steps late: pressed with ~97 N, the safety layer yielded and
-    lifted it, and it fell 4.1 mm. The watch now reads the sensor's own step."""
+    less, (m + 1 kg) x the servo's 0.5-0.7 m/s^2, so the contact baseline is taken at constant
+    speed (a baseline taken while the fast phase's stop still rang "felt" the table 1 cm above it).
+    Against the table the position servo presses with what the grip's friction bears within one
+    step (~110 N with 3 kg); the descent stops at the first such step, so that the safety
+    monitor's filtered force stays far from its 50 N limit (waiting a second step let it cross the
+    limit at some contact phases: the arm yielded, lifted the box 7 mm, and it was let go there).
+    tests/test_numerics.py moves that phase on purpose."""
     s = scene(write_task, BOX % mass_kg)
     watch = Release("box")
     r = run_task(task(write_task, s, """\
