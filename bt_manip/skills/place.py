@@ -173,9 +173,11 @@ class Place(Skill):
     """Down fast to 1 cm above the expected surface, then slowly until contact, then release.
 
     Contact is felt through the wrist force/torque sensor (checked at every physics step): at the
-    first rise of the upward force by ``contact_force_n`` the descent stops where the hand is. If
-    the object's bottom gets ``max_below_m`` below the expected surface without contact, it is
-    released there. SUCCESS when the gripper is open and no finger touches the object any more
+    first rise of the upward force by ``contact_force_n`` the descent stops where the hand is. The
+    object is let go once the touch has held for 0.1 s in the wrist's filtered signal (a rise of at
+    least half ``contact_force_n``, the arm not yielding to a force); a touch lost for as long
+    lowers it again. If the object's bottom gets ``max_below_m`` below the expected surface
+    without contact, it is released there. SUCCESS when the gripper is open and no finger touches the object any more
     (as for the safety monitor: no finger point within 0.5 mm of it or pressing on it); FAILURE with
     ``SLIPPED`` when nothing is held or the object leaves the fingers before it is down,
     ``NO_PLACE`` when opening to ``open_width_m`` (narrower than the full stroke) would leave the
