@@ -67,7 +67,8 @@ def assert_set_down(r: dict, watch: Release) -> None:
 def test_heavy_set_down_does_not_depend_on_the_contact_phase(write_task, mass_kg, phase):
     """The box meets the table at four phases of a physics step. Waiting for two steps over the
     contact threshold let the servo press for four steps: over eight phases (0.05 mm apart) the
-    3 kg box was set down at 3, let go after a yield at 2 (7-10 mm up) and e-stopped at 3."""
+    3 kg box was set down at 2 and e-stopped at 6; a 2.5 kg box was set down at 2, let go after
+    a yield at 3 (9-10 mm up) and e-stopped at 3."""
     r, watch = set_down(write_task, mass_kg, TABLE_Z + phase * STEP_MM / 1000.0)
     assert_set_down(r, watch)
 

@@ -86,9 +86,9 @@ class ContactWatch:
     the force rises within one step to what the grip's friction bears (~110 N with a 3 kg box held
     at 40 N), and every step it goes on pressing shows in the monitor's median of five. Stopping at
     the first step leaves two or three such steps, which the median rejects (measured over eight
-    contact phases with 3 kg: filtered peak 4-22 N against the 50 N force limit); waiting for a
-    second step left four, and at some phases the median crossed the limit and the arm yielded
-    off the table (51-69 N) or latched an e-stop (80 N). A step over the threshold that is a
+    contact phases with 3 kg: filtered peak 3.5-22 N against the 50 N force limit); waiting for a
+    second step left four, and at most phases the median crossed the limit: the arm yielded off
+    the table (61-73 N with 2.5 kg) or latched an e-stop (78-80 N). A step over the threshold that is a
     spike, not a touch, only pauses the descent: the release waits for the filtered signal.
 
     The arm holds at the measured pose, not above it: a hold above the contact point lifts the
@@ -177,8 +177,9 @@ class Place(Skill):
     object is let go once the touch has held for 0.1 s in the wrist's filtered signal (a rise of at
     least half ``contact_force_n``, the arm not yielding to a force); a touch lost for as long
     lowers it again. If the object's bottom gets ``max_below_m`` below the expected surface
-    without contact, it is released there. SUCCESS when the gripper is open and no finger touches the object any more
-    (as for the safety monitor: no finger point within 0.5 mm of it or pressing on it); FAILURE with
+    without contact, it is released there. SUCCESS when the gripper is open and no finger touches
+    the object any more (as for the safety monitor: no finger point within 0.5 mm of it or pressing
+    on it); FAILURE with
     ``SLIPPED`` when nothing is held or the object leaves the fingers before it is down,
     ``NO_PLACE`` when opening to ``open_width_m`` (narrower than the full stroke) would leave the
     pads on the held object (refused before moving: an opening narrower than the object squeezes
