@@ -62,7 +62,8 @@ test-lowest: $(LOWEST_STAMP)
 	$(LOWEST_VENV)/bin/python -m pip list 2>/dev/null | grep -i -E '^(py.trees|pybullet|numpy|pydantic|pyyaml|rerun-sdk|pyarrow|scipy|tqdm|mcap|mcap-ros2-support|pytest|jsonschema|pillow) '
 	$(LOWEST_VENV)/bin/python -m pytest -p no:cacheprovider $(LOWEST_TESTS)
 
-# Benchmarks (bench/bench_*.py), printed and kept in runs/bench/latest.txt.
+# Benchmarks (bench/bench_*.py), in CPU time, printed and kept in runs/bench/latest.txt; the last
+# table lists every target of every benchmark and whether it holds. BENCH=loop runs bench_loop.py only.
 .PHONY: bench
 bench: $(STAMP)
-	$(BIN)/python bench/run_all.py
+	$(BIN)/python bench/run_all.py $(if $(BENCH),-k $(BENCH))

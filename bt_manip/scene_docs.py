@@ -39,11 +39,14 @@ SECTIONS: dict[str, tuple[type, tuple[str, ...] | None]] = {
     "region": (sc.Region, None),
     "cylinder": (sc.CylinderObject, tuple(f for f in sc.CylinderObject.model_fields if f not in _OBJECT_COMMON)),
     "box": (sc.BoxObject, tuple(f for f in sc.BoxObject.model_fields if f not in _OBJECT_COMMON)),
+    "sphere": (sc.SphereObject, tuple(f for f in sc.SphereObject.model_fields if f not in _OBJECT_COMMON)),
     "urdf": (sc.UrdfObject, tuple(f for f in sc.UrdfObject.model_fields if f not in _OBJECT_COMMON)),
+    "mesh": (sc.MeshObject, tuple(f for f in sc.MeshObject.model_fields if f not in _OBJECT_COMMON)),
     "handover_partner": (sc.HandoverPartnerSpec, None),
     "human": (HumanSpec, None),
     "path_step": (PathStep, None),
     "obstacle": (ObstacleSpec, None),
+    "operator": (sc.OperatorSpec, None),
 }
 
 #: Ranges that the models' validators check rather than the field constraints, by (model, field).
@@ -51,30 +54,31 @@ SECTIONS: dict[str, tuple[type, tuple[str, ...] | None]] = {
 #: be in the stated interval.
 VALIDATOR_RANGES: dict[tuple[str, str], str] = {
     ("ObjectBase", "friction"): "(0, 5]; a range: low <= high",
-    ("ObjectBase", "yaw_rad"): "any; a range: low <= high",
-    ("Region", "x_m"): "low <= high; with the footprint, on the table top",
-    ("Region", "y_m"): "low <= high; with the footprint, on the table top",
+    ("ObjectBase", "yaw_rad"): "[-6.2832, 6.2832]; a range: low <= high",
+    ("Region", "x_m"): "each in [-10, 10], low <= high; with the footprint, on the table top",
+    ("Region", "y_m"): "each in [-10, 10], low <= high; with the footprint, on the table top",
     ("CylinderObject", "mass_kg"): "(0, 20]; a range: low <= high",
     ("BoxObject", "mass_kg"): "(0, 20]; a range: low <= high",
     ("BoxObject", "size_m"): "each in (0.005, 0.6]",
     ("UrdfObject", "mass_kg"): "(0, 20]; a range: low <= high",
     ("HandoverPartnerSpec", "delay_s"): "[0, 30]; a range: low <= high",
+    ("OperatorSpec", "acknowledge_estop_at_s"): "each in [0, 36000]",
     ("HandoverPartnerSpec", "pull_force_n"): "(0, 100]; a range: low <= high",
     ("HandoverPartnerSpec", "ramp_s"): "(0, 10]; a range: low <= high",
-    ("HandoverPartnerSpec", "pull_direction"): "not (0, 0, 0); normalised",
-    ("HandoverPartnerSpec", "rest_position_m"): "z >= table top_height_m",
-    ("PathStep", "wait_s"): ">= 0; a range: 0 <= low <= high",
-    ("PathStep", "hold_s"): ">= 0; a range: 0 <= low <= high",
-    ("ObstacleSpec", "size_m"): "each > 0",
+    ("HandoverPartnerSpec", "pull_direction"): "each in [-100, 100], not (0, 0, 0); normalised",
+    ("HandoverPartnerSpec", "rest_position_m"): "each in [-10, 10]; z >= table top_height_m",
+    ("PathStep", "wait_s"): "[0, 3600]; a range: 0 <= low <= high <= 3600",
+    ("PathStep", "hold_s"): "[0, 3600]; a range: 0 <= low <= high <= 3600",
+    ("ObstacleSpec", "size_m"): "each in (0, 5]",
     ("ObjectBase", "name"): "a name (letters, digits, _; not first a digit), unique in the scene",
     ("ObjectBase", "region"): "exactly one of region, position_m",
-    ("ObjectBase", "position_m"): "exactly one of region, position_m; with the footprint, on the table top",
+    ("ObjectBase", "position_m"): "each in [-10, 10]; exactly one of region, position_m; with the footprint, on the table top",
     ("CameraSpec", "far_m"): "(0.1, 50], above near_m",
     ("CameraSpec", "vertical_fov_deg"): "(5, 150); not with intrinsics",
-    ("CameraSpec", "target_m"): "not position_m",
-    ("CameraSpec", "up"): "not parallel to target_m - position_m",
-    ("TableSpec", "urdf"): "the file must exist",
-    ("UrdfObject", "urdf"): "the file must exist",
+    ("CameraSpec", "target_m"): "each in [-10, 10]; not position_m",
+    ("CameraSpec", "up"): "each in [-100, 100]; not parallel to target_m - position_m",
+    ("TableSpec", "urdf"): "an existing file with a <robot> XML root, in the project or pybullet_data",
+    ("UrdfObject", "urdf"): "an existing file with a <robot> XML root, in the project or pybullet_data",
 }
 
 #: Units of field-name suffixes that the skills catalog does not list.
@@ -112,7 +116,7 @@ def _fmt(v: Any) -> str:
 
 def _type(ann: Any) -> str:
     text = _type_name(ann)
-    text = text.replace("CylinderObject | BoxObject | UrdfObject", "object")
+    text = text.replace("CylinderObject | BoxObject | SphereObject | UrdfObject | MeshObject", "object")
     return text.replace("|", "\\|")
 
 
@@ -141,7 +145,8 @@ def table(name: str) -> str:
 def categories() -> str:
     """The table of object categories, the shape model perception fits to each, and the shapes
     whose default category it is."""
-    shapes = {"cylinder": sc.CylinderObject, "box": sc.BoxObject, "urdf": sc.UrdfObject}
+    shapes = {"cylinder": sc.CylinderObject, "box": sc.BoxObject, "sphere": sc.SphereObject,
+              "urdf": sc.UrdfObject, "mesh": sc.MeshObject}
     rows = ["| category | shape model perception fits | default category of |", "| --- | --- | --- |"]
     for cat in typing.get_args(sc.Category):
         of = ", ".join(f"`shape: {s}`" for s, cls in shapes.items() if cls.default_category == cat)

@@ -25,7 +25,7 @@ from .camera import Camera, Frame
 from .geometry import quat_from_yaw, quat_to_matrix
 from .panda import FINGER_JOINTS, HAND_LINK, Panda
 from ..errors import TaskError
-from .scene import BoxObject, CylinderObject, LoadedScene, UrdfObject
+from .scene import BoxObject, CylinderObject, LoadedScene, MeshObject, SphereObject, UrdfObject
 
 
 #: Gap (m) up to which a fresh closest-point query counts a finger as touching a body.
@@ -95,8 +95,12 @@ class WristSensor:
         #: Weight (N) of a held object that :attr:`force` leaves out; the safety monitor sets it
         #: from the object model while the object hangs in the fingers.
         self.payload_n = 0.0
+        #: Readings taken so far: the safety monitor checks that it grows at every physics step
+        #: (a sensor that stops updating is a fault, not a quiet wrist).
+        self.readings = 0
 
     def update(self) -> None:
+        self.readings += 1
         self.raw = self.arm.wrench_raw()
         if self.noise_n > 0:
             n = self.rng.normal(0.0, 1.0, 6) * self.noise_n
@@ -139,8 +143,23 @@ class WristSensor:
         return float(np.linalg.norm(self.force))
 
 
+#: Worlds of closed plants kept for the next plant of the same static scene (``Plant.reuse_worlds``):
+#: key -> (client, plane, table, arm, saved state id).
+_WORLDS: dict[tuple, tuple] = {}
+
+
 class Plant:
     """A pybullet world for one episode. Deterministic for a given scene and seed."""
+
+    #: Keep the world of a closed plant (the physics client with the floor, the table and the arm,
+    #: and the arm's kinematic copy) for the next plant of a scene with the same floor, table, arm
+    #: and physics in this process, instead of loading them again (~0.1 s of CPU an episode).
+    #: ``close()`` then removes every other body, in the reverse order of their creation, and
+    #: restores the state saved when the world was built; the next plant resets the arm as a new one
+    #: starts. Only scenes without people or a handover partner (their constraints and collision
+    #: filters) are reused. Evaluation workers set this; ``tests/test_plant_reuse.py`` checks that a
+    #: reused world gives every episode's report, field for field, as a new one does.
+    reuse_worlds = False
 
     def __init__(self, scene: LoadedScene, seed: int = 0, gui: bool = False):
         self.scene = scene
@@ -150,24 +169,32 @@ class Plant:
         streams = np.random.SeedSequence(self.seed).spawn(3)
         sensor_rng, camera_rng, partner_rng = (np.random.default_rng(s) for s in streams)
         self.gui = gui
-        self.client = p.connect(p.GUI if gui else p.DIRECT)
-        c = self.client
         ph = self.spec.physics
         self.dt = ph.time_step_s
-        p.resetSimulation(physicsClientId=c)
-        p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
-        p.setGravity(0, 0, -ph.gravity_mps2, physicsClientId=c)
-        p.setTimeStep(self.dt, physicsClientId=c)
-        p.setPhysicsEngineParameter(
-            numSolverIterations=ph.solver_iterations, deterministicOverlappingPairs=1, physicsClientId=c
-        )
-        self.plane = p.loadURDF("plane.urdf", physicsClientId=c)
         t = self.spec.table
-        self.table = p.loadURDF(scene.resolve(t.urdf), t.position_m, useFixedBase=True, physicsClientId=c)
-        self.table_top_z = t.top_height_m
-        self._check_table()
         r = self.spec.robot
-        self.arm = Panda(c, r.base_position_m, tuple(quat_from_yaw(r.base_yaw_rad)), r.finger_friction)
+        self.table_top_z = t.top_height_m
+        self._world_key = self._reuse_key() if self.reuse_worlds and not gui else None
+        world = _WORLDS.pop(self._world_key, None) if self._world_key is not None else None
+        if world is not None and p.isConnected(world[0]):
+            self.client, self.plane, self.table, self.arm, self._world_state = world
+            self.arm.reset()
+        else:
+            self.client = p.connect(p.GUI if gui else p.DIRECT)
+            c = self.client
+            p.resetSimulation(physicsClientId=c)
+            p.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+            p.setGravity(0, 0, -ph.gravity_mps2, physicsClientId=c)
+            p.setTimeStep(self.dt, physicsClientId=c)
+            p.setPhysicsEngineParameter(
+                numSolverIterations=ph.solver_iterations, deterministicOverlappingPairs=1, physicsClientId=c
+            )
+            self.plane = p.loadURDF("plane.urdf", physicsClientId=c)
+            self.table = p.loadURDF(scene.resolve(t.urdf), t.position_m, useFixedBase=True, physicsClientId=c)
+            self._check_table()
+            self.arm = Panda(c, r.base_position_m, tuple(quat_from_yaw(r.base_yaw_rad)), r.finger_friction)
+            self._world_state = p.saveState(physicsClientId=c) if self._world_key is not None else None
+        c = self.client
         self.robot = self.arm.body
         self.objects: dict[str, PlantObject] = {}
         self._place_objects()
@@ -207,7 +234,8 @@ class Plant:
         self.last_frame: Frame | None = None
         #: Called with every new frame (for recordings).
         self.frame_hooks: list[Callable[[Frame], None]] = []
-        self.settle(0.3)
+        #: How the objects came to rest before the first frame (see :meth:`settle_until_still`).
+        self.settle_report = self.settle_until_still()
         self.wrist.set_tare()
         for o in self.objects.values():
             pos, orn = self.true_pose(o.name)
@@ -282,6 +310,8 @@ class Plant:
                  for i, o in enumerate(self.spec.objects) if o.position_m is not None]
         for i, o in enumerate(self.spec.objects):
             rad = o.footprint_radius_m()
+            urdf, scale = self._choose_urdf(o) if isinstance(o, UrdfObject) else (None, None)
+            path = self._choose_mesh(o) if isinstance(o, MeshObject) else None
             later_fixed = [(fx, fy, fr) for j, fx, fy, fr in fixed if j > i]
             for _attempt in range(200):
                 if o.position_m is not None:
@@ -303,16 +333,47 @@ class Plant:
                 col = p.createCollisionShape(p.GEOM_CYLINDER, radius=o.radius_m, height=o.height_m, physicsClientId=c)
                 vis = p.createVisualShape(p.GEOM_CYLINDER, radius=o.radius_m, length=o.height_m,
                                           rgbaColor=o.color_rgba, physicsClientId=c)
-                body = p.createMultiBody(mass, col, vis, [x, y, z0 + o.height_m / 2], orn, physicsClientId=c)
+                if o.orientation == "lying":  # the axis (local z) turned onto the yaw direction
+                    orn = np.array(p.getQuaternionFromEuler([0.0, math.pi / 2, yaw]))
+                    zc = z0 + o.radius_m
+                else:
+                    zc = z0 + o.height_m / 2
+                body = p.createMultiBody(mass, col, vis, [x, y, zc], orn, physicsClientId=c)
+                if o.orientation == "lying":  # as a ball's: without it, it rolls off the table on its own
+                    p.changeDynamics(body, -1, rollingFriction=0.001, physicsClientId=c)
             elif isinstance(o, BoxObject):
                 mass = self._sample(o.mass_kg)
                 half = [s / 2 for s in o.size_m]
                 col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
                 vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=o.color_rgba, physicsClientId=c)
                 body = p.createMultiBody(mass, col, vis, [x, y, z0 + half[2]], orn, physicsClientId=c)
+            elif isinstance(o, SphereObject):
+                mass = self._sample(o.mass_kg)
+                col = p.createCollisionShape(p.GEOM_SPHERE, radius=o.radius_m, physicsClientId=c)
+                vis = p.createVisualShape(p.GEOM_SPHERE, radius=o.radius_m, rgbaColor=o.color_rgba, physicsClientId=c)
+                body = p.createMultiBody(mass, col, vis, [x, y, z0 + o.radius_m], orn, physicsClientId=c)
+                p.changeDynamics(body, -1, rollingFriction=o.rolling_friction, spinningFriction=o.rolling_friction,
+                                 physicsClientId=c)
+            elif isinstance(o, MeshObject):
+                mass = self._sample(o.mass_kg)
+                scale = list(o.scale) if isinstance(o.scale, tuple) else [o.scale] * 3
+                orn = self._rpy(o, yaw)
+                body = self._mesh_body(path, scale, mass, o.color_rgba, [x, y, z0 + 0.5], [0, 0, 0, 1])
+                if o.fit_width_m is not None:  # measured unturned: a turned hull's AABB is loose
+                    lo, hi = p.getAABB(body, -1, physicsClientId=c)
+                    w = min(hi[0] - lo[0], hi[1] - lo[1]) - 0.002
+                    if w > o.fit_width_m:
+                        p.removeBody(body, physicsClientId=c)
+                        scale = [s * o.fit_width_m / w for s in scale]
+                        body = self._mesh_body(path, scale, mass, o.color_rgba, [x, y, z0 + 0.5], [0, 0, 0, 1])
+                p.resetBasePositionAndOrientation(body, [x, y, z0 + 0.5], orn, physicsClientId=c)
+                self._rest_on_table(body, always=True)
             elif isinstance(o, UrdfObject):
-                body = p.loadURDF(self.scene.resolve(o.urdf), [x, y, z0 + o.z_offset_m], orn,
-                                  useFixedBase=o.fixed, globalScaling=o.scale, physicsClientId=c)
+                orn = self._rpy(o, yaw)
+                body = p.loadURDF(urdf, [x, y, z0 + o.z_offset_m], orn,
+                                  useFixedBase=o.fixed, globalScaling=scale, physicsClientId=c)
+                if not o.fixed:
+                    self._rest_on_table(body, always=False)
                 if o.mass_kg is not None:
                     p.changeDynamics(body, -1, mass=self._sample(o.mass_kg), physicsClientId=c)
                 mass = p.getDynamicsInfo(body, -1, physicsClientId=c)[0]
@@ -321,6 +382,65 @@ class Plant:
             p.changeDynamics(body, -1, lateralFriction=friction, physicsClientId=c)
             self.objects[o.name] = PlantObject(o.name, body, o, mass, friction, np.zeros(3), np.zeros(4), o.kind)
         return None
+
+    def _choose_urdf(self, o: UrdfObject) -> tuple[str, float]:
+        """(file, scale) of a URDF object: a glob draws one file with the episode's generator;
+        ``fit_width_m`` scales it so the narrower side of its footprint's box (as loaded) is at most
+        that."""
+        from .scene import is_glob
+
+        if is_glob(o.urdf):
+            files = self.scene.resolve_glob(o.urdf)
+            path = files[int(self.rng.integers(len(files)))]
+        else:
+            path = self.scene.resolve(o.urdf)
+        scale = o.scale
+        if o.fit_width_m is not None:
+            c = self.client
+            probe = p.loadURDF(path, [0, 0, -5.0], globalScaling=scale, physicsClientId=c)
+            boxes = [p.getAABB(probe, j, physicsClientId=c) for j in range(-1, p.getNumJoints(probe, physicsClientId=c))]
+            p.removeBody(probe, physicsClientId=c)
+            w = min(max(b[1][k] for b in boxes) - min(b[0][k] for b in boxes) for k in (0, 1)) - 0.002
+            if w > o.fit_width_m:
+                scale *= o.fit_width_m / w
+        return path, scale
+
+    def _choose_mesh(self, o: MeshObject) -> str:
+        """The mesh file of a mesh object: a glob draws one with the episode's generator."""
+        from .scene import is_glob
+
+        if is_glob(o.mesh):
+            files = self.scene.resolve_glob(o.mesh)
+            return files[int(self.rng.integers(len(files)))]
+        path = self.scene.resolve(o.mesh)
+        return path if path.startswith("/") else str(pybullet_data.getDataPath() + "/" + path)
+
+    def _mesh_body(self, path: str, scale, mass: float, rgba, pos, orn) -> int:
+        c = self.client
+        col = p.createCollisionShape(p.GEOM_MESH, fileName=path, meshScale=scale, physicsClientId=c)
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=path, meshScale=scale, rgbaColor=rgba, physicsClientId=c)
+        return p.createMultiBody(mass, col, vis, pos, orn, physicsClientId=c)
+
+    def _rpy(self, o, yaw: float) -> np.ndarray:
+        """Orientation of an object turned by its roll, then pitch (world x, y), then yaw."""
+        roll, pitch = self._sample(o.roll_rad), self._sample(o.pitch_rad)
+        if roll == 0.0 and pitch == 0.0:
+            return quat_from_yaw(yaw)
+        return np.array(p.getQuaternionFromEuler([roll, pitch, yaw]))
+
+    #: Gap (m) left under an object put down by :meth:`_rest_on_table`.
+    DROP_GAP_M = 0.001
+
+    def _rest_on_table(self, body: int, always: bool) -> None:
+        """Move ``body`` vertically so its lowest point is just above the table top: always (a mesh,
+        whose origin may be anywhere), or only when it starts inside the table (a turned URDF)."""
+        c = self.client
+        links = range(-1, p.getNumJoints(body, physicsClientId=c))
+        low = min(p.getAABB(body, j, physicsClientId=c)[0][2] for j in links) + 0.001  # AABB margin
+        target = self.table_top_z + self.DROP_GAP_M
+        if always or low < self.table_top_z - 0.001:
+            pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+            p.resetBasePositionAndOrientation(body, [pos[0], pos[1], pos[2] + target - low], orn, physicsClientId=c)
 
     # -- stepping --------------------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -332,6 +452,44 @@ class Plant:
             self.wrist.update()
             for hook in self.step_hooks:
                 hook(self)
+
+    #: Settling before the first frame: at least MIN, then until every free object has moved slower
+    #: than STILL_MPS and STILL_RAD_S for STILL_FOR_S, at most MAX seconds.
+    SETTLE_MIN_S = 0.3
+    SETTLE_MAX_S = 4.0
+    STILL_MPS = 0.005
+    STILL_RAD_S = 0.05
+    STILL_FOR_S = 0.1
+
+    def moving_objects(self) -> list[tuple[str, float, float]]:
+        """(name, speed m/s, turn rate rad/s) of the objects not at rest now."""
+        out = []
+        for o in self.objects.values():
+            v, w = p.getBaseVelocity(o.body, physicsClientId=self.client)
+            sv, sw = float(np.linalg.norm(v)), float(np.linalg.norm(w))
+            if sv > self.STILL_MPS or sw > self.STILL_RAD_S:
+                out.append((o.name, sv, sw))
+        return out
+
+    def settle_until_still(self) -> dict:
+        """Step (no hooks) until every object is still, within SETTLE_MIN_S..SETTLE_MAX_S.
+
+        Returns ``{'still': bool, 'settle_s': float, 'moving': [(name, m/s, rad/s), ...]}``; an
+        object that never comes to rest (rolling, rocking) is named in ``moving`` and the episode
+        goes on with it as it is.
+        """
+        self.settle(self.SETTLE_MIN_S)
+        t, still_for = self.SETTLE_MIN_S, 0.0
+        chunk = 0.05
+        while True:
+            moving = self.moving_objects()
+            still_for = still_for + chunk if not moving else 0.0
+            if (not moving and t <= self.SETTLE_MIN_S) or still_for >= self.STILL_FOR_S or t >= self.SETTLE_MAX_S - 1e-9:
+                break
+            self.settle(chunk)
+            t += chunk
+        return {"still": not moving, "settle_s": round(t, 3),
+                "moving": [(n, round(v, 4), round(w, 4)) for n, v, w in moving]}
 
     def settle(self, seconds: float) -> None:
         """Step without hooks (scene start-up), so objects come to rest."""
@@ -413,10 +571,53 @@ class Plant:
         f = self.arm.finger_forces()
         return float(max(0.0, min(f)))
 
+    def _reuse_key(self) -> tuple | None:
+        """What a reused world must match: physics, floor, table and arm; None for a scene whose
+        people or handover partner leave constraints and collision filters behind."""
+        s = self.spec
+        if s.humans or s.handover_partner is not None:
+            return None
+        ph, t, r = s.physics, s.table, s.robot
+        return (ph.time_step_s, ph.gravity_mps2, ph.solver_iterations, str(self.scene.resolve(t.urdf)),
+                tuple(t.position_m), tuple(r.base_position_m), r.base_yaw_rad, r.finger_friction)
+
     def close(self) -> None:
+        if getattr(self, "_closed", False):
+            return
+        self._closed = True
+        c = self.client
+        if self._world_key is not None and p.isConnected(c) and self._world_state is not None:
+            # Keep the world: every body but the floor, the table and the arm goes, the last made
+            # first (pybullet then hands the next plant the same body ids a new world would), and
+            # the arm's state as it was built comes back.
+            static = {self.plane, self.table, self.robot}
+            ids = sorted((p.getBodyUniqueId(i, physicsClientId=c) for i in range(p.getNumBodies(physicsClientId=c))),
+                         reverse=True)
+            for body in ids:
+                if body not in static:
+                    p.removeBody(body, physicsClientId=c)
+            p.restoreState(stateId=self._world_state, physicsClientId=c)
+            old = _WORLDS.pop(self._world_key, None)
+            if old is not None:
+                Plant._discard(old)
+            _WORLDS[self._world_key] = (c, self.plane, self.table, self.arm, self._world_state)
+            return
         self.arm.close()
-        if p.isConnected(self.client):
-            p.disconnect(self.client)
+        if p.isConnected(c):
+            p.disconnect(c)
+
+    @staticmethod
+    def _discard(world: tuple) -> None:
+        client, _, _, arm, _ = world
+        arm.close()
+        if p.isConnected(client):
+            p.disconnect(client)
+
+    @staticmethod
+    def drop_worlds() -> None:
+        """Close every world kept for reuse."""
+        while _WORLDS:
+            Plant._discard(_WORLDS.popitem()[1])
 
     def __enter__(self) -> "Plant":
         return self

@@ -15,15 +15,19 @@ from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
 
 from ..errors import SourcePos
 
+#: A blackboard key name: letters, digits and ``_``, not starting with a digit. ``/`` is kept for
+#: the loader's scoping of keys inside subtree uses (``pick@1/est``), so a task cannot write one.
+BB_KEY_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*$"
 #: A blackboard reference as written in a task: ``"{grasp}"``.
 BB_REF_PATTERN = r"^\{[A-Za-z_][A-Za-z0-9_]*\}$"
 _BB_REF = re.compile(BB_REF_PATTERN)
 
 
 class Spec(BaseModel):
-    """Every model of the task language: unknown keys are errors, values are immutable."""
+    """Every model of the task language: unknown keys are errors, values are immutable, and every
+    number is finite (NaN and infinity are refused, also when a model is built from Python data)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True)
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,7 @@ class BB:
 #: Value types passed between skills on the blackboard: name -> what it is, in words.
 VALUE_TYPES: dict[str, str] = {
     "ObjectEstimate": "object estimate",
+    "list[ObjectEstimate]": "list of object estimates",
     "list[Grasp]": "ranked list of grasps",
     "Grasp": "grasp",
     "PlaceTarget": "place target",
@@ -67,6 +72,16 @@ def _bb_markers(metadata: list, annotation: Any) -> Iterator[BB]:
 WorldM = Annotated[float, Field(ge=-3.0, le=3.0)]
 #: An angle (rad), within one turn either way (a value beyond is almost surely in degrees).
 AngleRad = Annotated[float, Field(ge=-6.2832, le=6.2832)]
+
+#: A coordinate of a scene (m): within 10 m of the world origin (the table, the robot and the
+#: people of a scene are within a few metres of it; a value beyond is almost surely in mm).
+SceneM = Annotated[float, Field(ge=-10.0, le=10.0)]
+#: A colour channel or alpha, 0-1.
+Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+#: A colour (red, green, blue, alpha), each 0-1.
+Rgba = tuple[Unit, Unit, Unit, Unit]
+#: A component of a direction vector (its length does not matter, only that it is not zero).
+DirComponent = Annotated[float, Field(ge=-100.0, le=100.0)]
 
 #: A field holding ``"{key}"`` that the node reads.
 BBRead = Annotated[str, Field(pattern=BB_REF_PATTERN), BB("read")]
@@ -124,6 +139,22 @@ def bb_ref_hint(value: Any) -> str | None:
     return None
 
 
+#: Blackboard markers of each node class, by field (a class's fields do not change once it is made;
+#: the loader asks for them several times per node).
+_BB_CACHE: dict[type, dict[str, BB]] = {}
+
+
+def _bb_of(cls: type) -> dict[str, BB]:
+    got = _BB_CACHE.get(cls)
+    if got is None:
+        got = {}
+        for fname, info in cls.model_fields.items():
+            for meta in _bb_markers(info.metadata, info.annotation):
+                got[fname] = meta
+        _BB_CACHE[cls] = got
+    return got
+
+
 class NodeSpec(Spec):
     """Base of every tree node. ``name`` is shown in tree views and logs."""
 
@@ -165,20 +196,12 @@ class NodeSpec(Spec):
     @classmethod
     def bb_fields(cls) -> dict[str, str]:
         """Field name -> 'read' | 'write' for the blackboard fields of this node kind."""
-        out = {}
-        for fname, info in cls.model_fields.items():
-            for meta in _bb_markers(info.metadata, info.annotation):
-                out[fname] = meta.access
-        return out
+        return {f: m.access for f, m in _bb_of(cls).items()}
 
     @classmethod
     def bb_types(cls) -> dict[str, tuple[str, ...]]:
         """Field name -> value types: accepted (a read field) or produced (a write field, one)."""
-        out = {}
-        for fname, info in cls.model_fields.items():
-            for meta in _bb_markers(info.metadata, info.annotation):
-                out[fname] = meta.types
-        return out
+        return {f: m.types for f, m in _bb_of(cls).items()}
 
     def bb_reads(self) -> dict[str, str]:
         """Field name -> blackboard key read by this node (unset optional fields skipped).
