@@ -85,11 +85,12 @@ class ContactWatch:
     monitor uses: the arm's position servo keeps the commanded speed against a rigid surface, so
     the force rises within one step to what the grip's friction bears (~110 N with a 3 kg box held
     at 40 N), and every step it goes on pressing shows in the monitor's median of five. Stopping at
-    the first step leaves two or three such steps, which the median rejects (measured over eight
-    contact phases with 3 kg: filtered peak 3.5-22 N against the 50 N force limit); waiting for a
-    second step left four, and at most phases the median crossed the limit: the arm yielded off
-    the table (61-73 N with 2.5 kg) or latched an e-stop (78-80 N). A step over the threshold that is a
-    spike, not a touch, only pauses the descent: the release waits for the filtered signal.
+    the first step leaves two or three such steps, which the median rejects (measured over eleven
+    contact phases with 3 kg: filtered peak 2-37 N against the 50 N force limit, most of it the
+    hold's static press); waiting for a second step left four, and at most phases the median
+    crossed the limit: the arm yielded off the table (61-73 N with 2.5 kg) or latched an e-stop
+    (78-80 N). A step over the threshold that is a spike, not a touch, only pauses the descent:
+    the release waits for the filtered signal.
 
     The arm holds at the measured pose, not above it: a hold above the contact point lifts the
     object off the surface again before the release.
