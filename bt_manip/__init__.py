@@ -45,7 +45,7 @@ from .errors import TaskError  # noqa: E402
 #: never imports the runner, nor ``bt run`` the schema tools, for a name it does not use.
 _LAZY = {
     "load_task": ".spec.loader", "build_tree": ".builder", "run_task": ".runner", "Registry": ".registry",
-    "default_registry": ".registry", "NodeSpec": ".spec.base", "Spec": ".spec.base", "BBRead": ".spec.base",
+    "default_registry": ".builtin", "NodeSpec": ".spec.base", "Spec": ".spec.base", "BBRead": ".spec.base",
     "BBWrite": ".spec.base",
 }
 

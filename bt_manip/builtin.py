@@ -1,4 +1,5 @@
-"""Registration of the built-in node kinds and criteria, through the public registry calls."""
+"""The built-in node kinds and criteria, registered through the public registry calls, and the
+default registry that holds them."""
 
 from __future__ import annotations
 
@@ -9,9 +10,8 @@ from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
 from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
-from .safety import reset as safety_reset
 from .skills import (approach, close_gripper, detect_object, detect_objects, handover, lift, move_home, open_gripper, place,
-                     plan_grasp, plan_place, push, retreat, transport)
+                     plan_grasp, plan_place, push, reset_estop, retreat, transport)
 
 
 def register_builtins(reg: Registry) -> None:
@@ -53,10 +53,17 @@ def register_builtins(reg: Registry) -> None:
     reg.register("move_home", move_home.MoveHomeSpec, move_home.MoveHome, motion=True)
     reg.register("handover", handover.HandoverSpec, handover.Handover, motion=True)
     reg.register("push", push.PushSpec, push.Push, motion=True)
-    reg.register("reset_estop", safety_reset.ResetEstopSpec, safety_reset.ResetEstop)
+    reg.register("reset_estop", reset_estop.ResetEstopSpec, reset_estop.ResetEstop)
     # success criteria
     reg.register_criterion("object_lifted", criteria.ObjectLiftedSpec, criteria.object_lifted)
     reg.register_criterion("object_at", criteria.ObjectAtSpec, criteria.object_at)
     reg.register_criterion("object_on", criteria.ObjectOnSpec, criteria.object_on)
     reg.register_criterion("handed_over", criteria.HandedOverSpec, criteria.handed_over)
     reg.register_criterion("all_in_container", criteria.AllInContainerSpec, criteria.all_in_container)
+
+
+def default_registry() -> Registry:
+    """A registry holding every built-in node kind and criterion."""
+    reg = Registry()
+    register_builtins(reg)
+    return reg

@@ -36,7 +36,7 @@ from types import ModuleType
 from typing import Any, Callable
 
 from .errors import Diagnostic, SourcePos
-from .registry import Registry, RegistryError, default_registry
+from .registry import Registry, RegistryError
 
 ENTRY_POINT_GROUP = "bt_manip.skills"
 
@@ -203,6 +203,8 @@ def load_entry_points(registry: Registry) -> list[Diagnostic]:
 def base_registry() -> Registry:
     """Built-in kinds plus every installed entry-point plugin that loads: what every task starts
     from. Entry points that fail are in ``registry.broken``."""
+    from .builtin import default_registry
+
     reg = default_registry()
     load_entry_points(reg)
     return reg

@@ -1,8 +1,9 @@
 """The one table of node kinds: kind -> (spec model, behaviour, motion or not).
 
 Built-in kinds are registered by :func:`bt_manip.builtin.register_builtins` through the same
-:meth:`Registry.register` that plugins call from their ``register(registry)`` function. Nothing is
-registered as an import side effect.
+:meth:`Registry.register` that plugins call from their ``register(registry)`` function, and
+:func:`bt_manip.builtin.default_registry` is the table holding them. Nothing is registered as an
+import side effect, and this module imports no node module.
 
 Behaviour constructors by category (the category comes from the spec model):
 
@@ -10,7 +11,7 @@ Behaviour constructors by category (the category comes from the spec model):
 * decorator: ``behaviour(spec, ctx, child)``
 * composite: ``behaviour(spec, ctx, children)``
 
-where ``ctx`` is a :class:`bt_manip.builder.NodeContext`.
+where ``ctx`` is a :class:`bt_manip.context.NodeContext`.
 """
 
 from __future__ import annotations
@@ -152,11 +153,3 @@ class Registry:
     def criteria(self) -> list[CriterionType]:
         return [self._criteria[k] for k in sorted(self._criteria)]
 
-
-def default_registry() -> Registry:
-    """A registry holding every built-in node kind and criterion."""
-    from .builtin import register_builtins
-
-    reg = Registry()
-    register_builtins(reg)
-    return reg

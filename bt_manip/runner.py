@@ -32,7 +32,8 @@ import numpy as np
 import py_trees
 from py_trees.common import Status
 
-from .builder import RunContext, build_tree, reason_of, setup_tree
+from .builder import build_tree, setup_tree
+from .context import RunContext, reason_of
 from .errors import TaskError
 from .plant.scene import LoadedScene, load_scene
 from .spec.task import TaskSpec
@@ -762,17 +763,3 @@ def write_atomic(path: str | Path, data: bytes) -> None:
         except OSError:
             pass
         raise
-
-
-def ticks_text(report: dict) -> str:
-    """``172 ticks``; for a run that ended inside a tick, the tick it ended in (``failed in tick 1``:
-    the first tick raised), and for one that raised between ticks, how many had completed."""
-    n, during = report["ticks"], report.get("ended_in_tick")
-    what = {"ERROR": "failed", "INTERRUPTED": "interrupted", "TIMEOUT": "timed out"}.get(report["status"])
-    if what and during is not None:
-        return f"{what} in tick {during}"
-    if what and report.get("phase") == "setup":
-        return f"{what} in setup, before the first tick"
-    if what:
-        return f"{what} after {n} tick{'' if n == 1 else 's'}"
-    return f"{n} tick{'' if n == 1 else 's'}"

@@ -15,7 +15,8 @@ from py_trees.common import Status
 from pydantic import Field
 
 import bt_manip
-from bt_manip.builder import SimClock, build_tree, reason_of, setup_tree
+from bt_manip.builder import build_tree, setup_tree
+from bt_manip.context import SimClock, reason_of
 from bt_manip.errors import TaskError
 from bt_manip.plugins import base_registry
 from bt_manip.skills.base import Skill

@@ -182,7 +182,7 @@ def test_the_tick_that_raised_is_named(tmp_path, write_task):
     rep = json.loads(report.read_text())
     assert (rep["status"], rep["ticks"], rep["ended_in_tick"]) == ("ERROR", 0, 1)
     # raised in its sixth tick (five completed); a run that ends normally counts its ticks
-    from bt_manip.runner import ticks_text
+    from bt_manip.log.summary import ticks_text
 
     (tmp_path / "boom.py").write_text(PLUGIN)
     rep = run_task(bt_manip.load_task(write_task(text)))

@@ -333,7 +333,7 @@ def test_markers_for_grasps_and_place_targets(tmp_path):
     import rerun as rr
 
     from bt_manip.log.markers import MarkerLogger
-    from bt_manip.skills.types import Grasp, PlaceTarget
+    from bt_manip.types import Grasp, PlaceTarget
 
     class Node(py_trees.behaviour.Behaviour):
         def __init__(self, name, **attrs):

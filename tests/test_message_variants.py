@@ -22,7 +22,7 @@ import py_trees
 
 from bt_manip.plant.geometry import top_down_quat
 from bt_manip.runner import run_task
-from bt_manip.skills.types import Grasp
+from bt_manip.types import Grasp
 
 from .test_skill_reasons import BAR_PICK, CUP, PICK, _GraspAndWrist, reasons, scene, task, tilt_deg
 

@@ -17,7 +17,7 @@ from bt_manip.grasping.quality import grasp_quality
 from bt_manip.plant.geometry import SlerpPath, cross3, slerp
 from bt_manip.plant.panda import _max_row_norm
 from bt_manip.plant.plant import WristSensor, median_rows
-from bt_manip.skills.types import ObjectEstimate
+from bt_manip.types import ObjectEstimate
 
 RNG = np.random.default_rng(7)
 

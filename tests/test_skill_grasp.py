@@ -12,7 +12,7 @@ from bt_manip.grasping.candidates import candidates
 from bt_manip.grasping.planners import PlanParams, plan
 from bt_manip.grasping.quality import antipodal_margin, grasp_quality
 from bt_manip.runner import run_task
-from bt_manip.skills.types import ObjectEstimate
+from bt_manip.types import ObjectEstimate
 
 from .conftest import run_cli
 

@@ -117,7 +117,7 @@ def test_handover_turned_past_the_wrist_reports_the_orientation(write_task):
 def test_approach_to_a_grasp_the_wrist_cannot_turn_to(write_task):
     # A top grasp at (0.6, 0, 0.7) with the hand turned 3 rad about its axis: the pre-grasp's position
     # is reached, its orientation is not; approach says so (it used to give only "IK error 1 mm").
-    from bt_manip.skills.types import Grasp
+    from bt_manip.types import Grasp
 
     _, down_turned = p.multiplyTransforms([0, 0, 0], [1, 0, 0, 0], [0, 0, 0], p.getQuaternionFromEuler([0, 0, 3.0]))
     g = Grasp((0.6, 0.0, 0.7), tuple(down_turned), 0.07, (0, 0, -1.0), 1.0, "top", "cup")

@@ -13,7 +13,7 @@ import pytest
 import bt_manip
 from bt_manip.plant.geometry import top_down_quat
 from bt_manip.runner import run_task
-from bt_manip.skills.types import Grasp
+from bt_manip.types import Grasp
 
 from .conftest import SIM, TASKS
 

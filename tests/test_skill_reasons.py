@@ -323,7 +323,7 @@ BAR_PICK = """\
 def run_bar(write_task, y: float, *steps: str):
     """Pick the bar with the grasp 2 cm off its centre (``y`` = 0.02) or at it (0); returns (report, watch)."""
     from bt_manip.plant.geometry import top_down_quat
-    from bt_manip.skills.types import Grasp
+    from bt_manip.types import Grasp
 
     # top_down_quat(0): fingers close along world x, the TCP's x axis is world +y.
     grasp = Grasp((0.33, 0.0, 0.695), tuple(top_down_quat(0.0)), 0.04, (0, 0, -1.0), 1.0, "top", "bar")
@@ -431,7 +431,7 @@ def test_handover_timeout_when_a_wide_box_jams_across_the_open_fingers(write_tas
     touching it, as long as the person pulls: the fingers never come free of it. The same box
     pulled straight along the pads slides out and is taken."""
     from bt_manip.plant.geometry import top_down_quat
-    from bt_manip.skills.types import Grasp
+    from bt_manip.types import Grasp
 
     box = ("{name: box, category: box, shape: box, size_m: [0.076, 0.05, 0.1], mass_kg: 0.2, "
            "position_m: [0.45, 0.0]}")
@@ -495,7 +495,7 @@ def test_lift_retreat_transport_tracking_when_an_off_centre_load_overloads_the_w
     its centre the bar is lifted."""
     from bt_manip.plant.geometry import top_down_quat
     from bt_manip.plant.panda import MAX_TORQUE_NM
-    from bt_manip.skills.types import Grasp
+    from bt_manip.types import Grasp
 
     bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
            "position_m: [%s, 0.0]}")
@@ -554,7 +554,7 @@ def test_approach_tracking_when_the_hand_still_holds_a_load_the_wrist_cannot_car
     cup's top, compliance at 70 N, then an emergency stop at 106 N)."""
     from bt_manip.plant.geometry import top_down_quat
     from bt_manip.plant.panda import MAX_TORQUE_NM
-    from bt_manip.skills.types import Grasp
+    from bt_manip.types import Grasp
 
     bar = ("{name: bar, category: box, shape: box, size_m: [0.2, 0.04, 0.1], mass_kg: 8, friction: 3.0, "
            "position_m: [%s, 0.0]}")

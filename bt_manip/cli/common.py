@@ -1,11 +1,9 @@
-"""Helpers shared by the subcommands: loading with clear errors, printing diagnostics, and
-checking output paths before anything runs."""
+"""Helpers shared by the subcommands: loading with clear errors and printing diagnostics (output
+paths are checked by :func:`bt_manip.log.outputs.check_output`)."""
 
 from __future__ import annotations
 
-import errno
 import sys
-import tempfile
 from pathlib import Path
 
 from ..errors import TaskError
@@ -14,43 +12,6 @@ from ..errors import TaskError
 def print_error(exc: TaskError) -> None:
     for d in exc.diagnostics:
         print(f"error: {d}", file=sys.stderr)
-
-
-def check_output(flag: str, path: str | Path, directory: bool = False) -> None:
-    """Raise :class:`TaskError` (exit 2) unless ``path`` can be written: a file (or, with
-    ``directory``, a directory to put files in), creating the missing parent directories.
-
-    Nothing is left behind: an existing file is opened for appending and closed unchanged; a new
-    one is tried as a temporary file in the deepest directory that exists.
-    """
-    p = Path(path)
-
-    def fail(reason: str) -> TaskError:
-        return TaskError.at(None, flag, f"cannot write {path}: {reason}")
-
-    if str(path) == "":
-        raise fail("the path is empty")
-    if p.exists():
-        if directory and not p.is_dir():
-            raise fail("it exists and is not a directory")
-        if not directory and p.is_dir():
-            raise fail("it is a directory")
-    anc = p if directory else p.parent
-    while not anc.exists() and anc != anc.parent:
-        anc = anc.parent
-    if not anc.is_dir():
-        raise fail(f"{anc} is not a directory")
-    try:
-        if p.exists() and not directory:
-            open(p, "ab").close()
-        else:
-            with tempfile.NamedTemporaryFile(dir=anc, prefix=".bt-write-check-"):
-                pass
-    except OSError as exc:
-        if exc.errno == errno.ENOENT:  # e.g. /proc: the directory exists but takes no new files
-            raise fail(f"cannot create files in {anc}") from None
-        where = "" if p.exists() or anc == (p if directory else p.parent) else f" (in {anc})"
-        raise fail(f"{exc.strerror or exc}{where}") from None
 
 
 def seconds(text: str) -> float:

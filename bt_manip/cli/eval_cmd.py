@@ -17,7 +17,8 @@ import threading
 from ..errors import TaskError
 from ..eval import BACKENDS, RECORD_MODES, default_workers, evaluate
 from ..runner import EXIT_SIGINT, EXIT_SIGTERM, write_report
-from .common import check_output, stdout_to_stderr
+from ..log.outputs import check_output
+from .common import stdout_to_stderr
 from .run_cmd import add_limit_flags
 
 

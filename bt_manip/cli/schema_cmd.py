@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..plugins import base_registry
 from ..schema import task_schema
-from .common import check_output
+from ..log.outputs import check_output
 
 
 def add_parser(sub, name):

@@ -14,7 +14,7 @@ from ..builder import build_tree
 from ..errors import TaskError
 from ..spec.loader import load_task
 from ..views import ascii_tree, dot_tree, tree_dict
-from .common import check_output
+from ..log.outputs import check_output
 
 
 def add_parser(sub, name):

@@ -8,6 +8,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
+from ..context import reason_of
 from ..spec.base import NodeSpec
 
 
@@ -74,8 +75,6 @@ class WaitUntil(py_trees.decorators.Decorator):
     def update(self) -> Status:
         now = self.clock.now()
         s = self.spec
-        from ..builder import reason_of
-
         if self.decorated.status == Status.SUCCESS:
             if self.held_since is None:
                 self.held_since = now

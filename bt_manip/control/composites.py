@@ -14,7 +14,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
-from ..builder import reason_of
+from ..context import reason_of
 from ..errors import did_you_mean
 from ..spec.base import CompositeSpec
 

@@ -9,6 +9,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
+from ..context import reason_of
 from ..spec.base import DecoratorSpec
 
 
@@ -83,8 +84,6 @@ class Retry(py_trees.decorators.Retry):
 
 
 def _reason(node) -> str:
-    from ..builder import reason_of
-
     return reason_of(node) or "FAILURE"
 
 

@@ -95,7 +95,7 @@ def check_args(episodes: int, workers: int | None, seed: int, backend: str, reco
 def check_record_dir(path: Path, record: str, *, default: bool) -> None:
     """TaskError (exit 2, flag ``--record-dir``) unless recordings can be written in ``path``; for
     the default directory the message says so and how to choose another."""
-    from ..cli.common import check_output
+    from ..log.outputs import check_output
 
     try:
         check_output("--record-dir", path, directory=True)

@@ -27,9 +27,9 @@ import math
 
 import numpy as np
 
-from ..skills.types import ObjectEstimate
+from ..types import ObjectEstimate
 from . import gripper
-from .candidates import PALM_CLEARANCE_M, Candidate, frame_quat
+from .candidate_type import PALM_CLEARANCE_M, Candidate, frame_quat
 
 #: Points within this distance (m) of a finger's sides count as in its sweep.
 SWEEP_MARGIN_M = 0.003

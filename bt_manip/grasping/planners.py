@@ -25,9 +25,10 @@ from typing import Callable
 import numpy as np
 
 from ..plant.geometry import quat_angle, quat_to_matrix, yaw_of
-from ..skills.types import Grasp, ObjectEstimate
+from ..types import Grasp, ObjectEstimate
 from . import gripper
-from .candidates import Candidate, candidates
+from .candidate_type import Candidate
+from .candidates import candidates
 from .quality import grasp_quality
 
 STROKE_M = 0.08

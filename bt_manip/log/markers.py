@@ -4,13 +4,13 @@ Read from the run, never required: the recorder draws what it finds and nothing 
 nothing.
 
 * Grasp candidates: any blackboard value of the run that is a grasp or a list of grasps (an object
-  with ``position_m``, ``orientation_xyzw`` and ``width_m``, like ``bt_manip.skills.types.Grasp``),
+  with ``position_m``, ``orientation_xyzw`` and ``width_m``, like ``bt_manip.types.Grasp``),
   at ``world/grasps/<key>``: a point per grasp (labelled with its quality and kind) and an arrow
   along its approach direction.
 * The chosen grasp: a node's ``chosen`` attribute (the approach skill sets it), at
   ``world/grasps/chosen``: the TCP pose with the open jaws drawn at the grasp width.
 * Place targets: blackboard values that are place targets (an object with ``position_m`` and
-  ``container``, like ``bt_manip.skills.types.PlaceTarget``, written by ``plan_place``), at
+  ``container``, like ``bt_manip.types.PlaceTarget``, written by ``plan_place``), at
   ``world/place_target/<key>``; a node's ``place_target`` attribute, at ``world/place_target/node``.
 * Targets given in the task: every node whose spec has a ``position_m`` (``transport``,
   ``handover``, ...), drawn once at ``world/targets/<NN>_<name>`` (a 2D position stands on the

@@ -6,12 +6,15 @@ for). Instead a run takes an exclusive lock on each of them before it starts, an
 the process exits; a second run given the same path is refused (exit 2) instead of the two
 writing through each other. Reports are written whole and atomically
 (:func:`bt_manip.runner.write_report`) and need no lock. Locks are advisory: they keep bt_manip
-runs apart, not other programs.
+runs apart, not other programs. :func:`check_output` checks before a run that a path can be
+written at all.
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import tempfile
 from pathlib import Path
 
 from ..errors import TaskError
@@ -63,3 +66,40 @@ def release_outputs(remove_unwritten: bool = False) -> None:
             pass
         os.close(fd)
         del _HELD[key]
+
+
+def check_output(flag: str, path: str | Path, directory: bool = False) -> None:
+    """Raise :class:`TaskError` (exit 2) unless ``path`` can be written: a file (or, with
+    ``directory``, a directory to put files in), creating the missing parent directories.
+
+    Nothing is left behind: an existing file is opened for appending and closed unchanged; a new
+    one is tried as a temporary file in the deepest directory that exists.
+    """
+    p = Path(path)
+
+    def fail(reason: str) -> TaskError:
+        return TaskError.at(None, flag, f"cannot write {path}: {reason}")
+
+    if str(path) == "":
+        raise fail("the path is empty")
+    if p.exists():
+        if directory and not p.is_dir():
+            raise fail("it exists and is not a directory")
+        if not directory and p.is_dir():
+            raise fail("it is a directory")
+    anc = p if directory else p.parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise fail(f"{anc} is not a directory")
+    try:
+        if p.exists() and not directory:
+            open(p, "ab").close()
+        else:
+            with tempfile.NamedTemporaryFile(dir=anc, prefix=".bt-write-check-"):
+                pass
+    except OSError as exc:
+        if exc.errno == errno.ENOENT:  # e.g. /proc: the directory exists but takes no new files
+            raise fail(f"cannot create files in {anc}") from None
+        where = "" if p.exists() or anc == (p if directory else p.parent) else f" (in {anc})"
+        raise fail(f"{exc.strerror or exc}{where}") from None

@@ -60,6 +60,7 @@ from .markers import MarkerLogger
 from .rrd import rrd_status, truncate_to_complete
 from .scene3d import SceneLogger
 from .signals import deferred_signals
+from .summary import ticks_text
 from .tree_log import TreeLogger, layout_bounds, tree_layout, walk
 
 RECORD_MODES = ("failures", "all", "none")
@@ -300,8 +301,6 @@ class RerunRecorder:
                 rec.log("log/traceback", rr.TextDocument(trace, media_type="text/plain"))
         fail = report.get("failure")
         verdict = "SUCCESS" if report.get("success") else "FAILED"
-        from ..runner import ticks_text
-
         summary = (f"{verdict}: tree {report['status']}, exit {report['exit_code']}, {ticks_text(report)}, "
                    f"{report['sim_time_s']:.2f} s sim")
         if fail:

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..plant.camera import Frame
 from ..plant.scene import CATEGORY_MODELS
-from ..skills.types import ObjectEstimate
+from ..types import ObjectEstimate
 from .cloud import MAX_CLOUD_POINTS, cloud_with_normals, shadow_bound, sphere_surface, subsample
 from .fit import Fit, fit_box, fit_container, fit_cylinder, fit_mug, fit_sphere, long_side_yaw, min_area_rect
 from .points import backproject, pixel_footprint_m, support_height

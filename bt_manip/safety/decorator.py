@@ -31,7 +31,7 @@ import py_trees
 from py_trees.common import Status
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..builder import NodeContext
+    from ..context import NodeContext
     from .monitor import SafetyMonitor
 
 

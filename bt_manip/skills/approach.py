@@ -9,7 +9,7 @@ from pydantic import Field
 from ..plant.panda import FINGER_MAX_M
 from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
 from .motion import MotionSkill, unreachable_why
-from .types import Grasp
+from ..types import Grasp
 
 
 class ApproachSpec(NodeSpec):

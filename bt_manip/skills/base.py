@@ -16,7 +16,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..builder import NodeContext
+    from ..context import NodeContext
     from ..plant.plant import Plant
     from ..spec.base import NodeSpec
 

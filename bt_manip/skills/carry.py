@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from ..plant.geometry import matrix_to_quat, quat_to_matrix, yaw_of
-from .types import Grasp
+from ..types import Grasp
 
 
 def rot_z(angle: float) -> np.ndarray:

@@ -11,7 +11,7 @@ from pydantic import Field
 from ..spec.base import BBWriteOf, NodeSpec
 from .base import Skill
 from .detect_object import PICKABLE
-from .types import ObjectEstimate
+from ..types import ObjectEstimate
 
 Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
 

@@ -14,7 +14,7 @@ from .base import Skill
 from ..plant.geometry import quat_to_matrix
 from .carry import object_bottom, tcp_for_object, wrap
 from .motion import unreachable_why
-from .types import Grasp
+from ..types import Grasp
 
 G = 9.81
 

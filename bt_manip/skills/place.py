@@ -13,7 +13,7 @@ from ..spec.base import BBReadOf, NodeSpec
 from .base import Skill
 from .carry import object_bottom, tcp_for_object
 from .motion import unreachable_why
-from .types import Grasp, PlaceTarget
+from ..types import Grasp, PlaceTarget
 
 
 class PlaceSpec(NodeSpec):

@@ -10,7 +10,7 @@ from pydantic import Field, model_validator
 
 from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
 from .base import Skill
-from .types import Grasp, ObjectEstimate
+from ..types import Grasp, ObjectEstimate
 
 
 def label_of(g: Grasp) -> str:

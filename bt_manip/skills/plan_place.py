@@ -15,7 +15,7 @@ from ..plant.scene import CATEGORY_MODELS
 from ..spec.base import BBReadOf, BBWriteOf, Spec, WorldM, is_bb_ref
 from .base import Skill
 from .detect_object import NamedTargetSpec, NameOrKey, name_of
-from .types import ObjectEstimate, PlaceTarget
+from ..types import ObjectEstimate, PlaceTarget
 
 #: Half size of a finger's footprint (m) and how far its centre sits beyond the opening's edge.
 FINGER_HALF_M = 0.015

@@ -14,7 +14,7 @@ from ..grasping import gripper
 from ..plant.geometry import top_down_quat
 from ..spec.base import BBReadOf, NodeSpec
 from .motion import MotionSkill
-from .types import ObjectEstimate
+from ..types import ObjectEstimate
 
 #: Opening of the closed fingers while pushing (m): fully closed.
 CLOSED_M = 0.0

@@ -13,7 +13,7 @@ from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..spec.base import AngleRad, BBReadOf, NodeSpec, WorldM
 from .carry import object_bottom, object_yaw, tcp_for_object, wrap
 from .motion import MotionSkill
-from .types import Grasp, PlaceTarget
+from ..types import Grasp, PlaceTarget
 
 #: Gap kept between the held object's bottom and the tallest thing seen under its way across (m).
 CLEARANCE_M = 0.03

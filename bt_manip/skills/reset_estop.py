@@ -9,7 +9,7 @@ from __future__ import annotations
 from py_trees.common import Status
 from pydantic import Field
 
-from ..skills.base import Skill
+from .base import Skill
 from ..spec.base import NodeSpec
 
 
