@@ -28,3 +28,19 @@ clean:
 .PHONY: bench
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py $(if $(BENCH),-k $(BENCH))
+
+# Static checks: ruff (rules in pyproject.toml [tool.ruff]) over the whole tree, and mypy (pydantic
+# plugin) over the modules listed in [tool.mypy] files, the ones that are clean so far.
+.PHONY: lint
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+
+# The quick tier, under a minute on an idle machine: imports and layers, loading and its error
+# messages, the language tools, and tree semantics (control flow ticked without the arm). `make
+# test` still runs everything, these included.
+TEST_FAST := tests/test_imports.py tests/test_yaml_errors.py tests/test_lang_errors.py \
+	tests/test_lang_tools.py tests/test_tree_semantics.py tests/test_lang_control.py
+.PHONY: test-fast
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest $(TEST_FAST)

@@ -25,7 +25,7 @@ import tarfile
 import tempfile
 from pathlib import Path
 
-from _util import ROOT, TASKS, env_int, machine, table, target_line
+from _util import ROOT, env_int, machine, table, target_line
 
 TARGET = 2.0
 #: The revision this work started from: bt eval as it was.

@@ -30,9 +30,8 @@ import statistics
 import time
 
 import numpy as np
-from _util import TASKS, env_int, machine, table, target_line
-
 import pybullet as p
+from _util import TASKS, env_int, machine, table, target_line
 
 import bt_manip
 from bt_manip.plant.geometry import quat_to_matrix, slerp, top_down_quat

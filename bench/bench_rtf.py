@@ -29,10 +29,9 @@ import math
 import statistics
 import time
 
+import pybullet as p
 from _util import TASKS, env_int, machine, table
 from bench_loop import CpuTimer
-
-import pybullet as p
 
 import bt_manip
 from bt_manip.plant.plant import Plant

@@ -20,7 +20,6 @@ Prints, for the record (a benchmark, not a timed test):
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 import textwrap

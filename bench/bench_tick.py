@@ -14,9 +14,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from _util import env_int, machine, table, target_line, verdict
-
 import py_trees
+from _util import env_int, machine, table, target_line, verdict
 
 import bt_manip
 from bt_manip.builder import setup_tree

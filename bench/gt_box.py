@@ -18,8 +18,8 @@ from pydantic import Field
 from bt_manip import NodeSpec
 from bt_manip.plant.geometry import yaw_of
 from bt_manip.skills.base import Skill
-from bt_manip.types import ObjectEstimate
 from bt_manip.spec.base import BBWriteOf
+from bt_manip.types import ObjectEstimate
 
 
 class GroundTruthBoxSpec(NodeSpec):

@@ -101,14 +101,13 @@ def setup_tree(tree: py_trees.trees.BehaviourTree, plant: "Plant | None" = None)
     run.clock = SimClock(plant)
     if plant is not None:
         run.monitor = SafetyMonitor(run.task.safety).attach(plant)
-        _install_tick_handlers(tree, run)
+        _install_tick_handlers(tree, run, run.monitor)
     kwargs: dict[str, Any] = {"plant": plant, "clock": run.clock, "monitor": run.monitor}
     for node in tree.root.iterate():
         node.setup(**kwargs)
 
 
-def _install_tick_handlers(tree: py_trees.trees.BehaviourTree, run: RunContext) -> None:
-    monitor = run.monitor
+def _install_tick_handlers(tree: py_trees.trees.BehaviourTree, run: RunContext, monitor: SafetyMonitor) -> None:
 
     def before(_tree) -> None:
         monitor.tick_in_progress = True

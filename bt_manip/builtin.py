@@ -8,10 +8,25 @@ from .conditions import check, human_clear, object_in_gripper, wait_until
 from .control import composites as comp
 from .control import decorators as deco
 from .control import for_each, guard, logic, subtree
-from .spec.subtrees import SubtreeUseSpec
 from .registry import Registry
-from .skills import (approach, close_gripper, detect_object, detect_objects, handover, lift, move_home, open_gripper, place,
-                     plan_grasp, plan_place, push, reset_estop, retreat, transport)
+from .skills import (
+    approach,
+    close_gripper,
+    detect_object,
+    detect_objects,
+    handover,
+    lift,
+    move_home,
+    open_gripper,
+    place,
+    plan_grasp,
+    plan_place,
+    push,
+    reset_estop,
+    retreat,
+    transport,
+)
+from .spec.subtrees import SubtreeUseSpec
 
 
 def register_builtins(reg: Registry) -> None:

@@ -31,9 +31,10 @@ import importlib.metadata
 import importlib.util
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Callable
+from typing import Any
 
 from .errors import Diagnostic, SourcePos
 from .registry import Registry, RegistryError

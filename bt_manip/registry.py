@@ -17,8 +17,9 @@ where ``ctx`` is a :class:`bt_manip.context.NodeContext`.
 from __future__ import annotations
 
 import inspect
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from pydantic import BaseModel
 

@@ -27,7 +27,7 @@ def test_field_tables_are_what_the_models_make():
 
 
 def test_every_scene_field_is_described_and_documented():
-    for name, (model, fields) in scene_docs.SECTIONS.items():
+    for model, fields in scene_docs.SECTIONS.values():
         for f in fields if fields is not None else model.model_fields:
             assert model.model_fields[f].description, f"{model.__name__}.{f} has no description"
     # Every field of every scene model appears in some table.
@@ -314,7 +314,7 @@ def test_fixed_objects_must_not_overlap(write_task, objects, overlap):
         load_scene(p)
     [msg] = [str(d) for d in ei.value.diagnostics]
     assert msg.startswith(f"{p}:4:") and "objects[1].position_m: object 'b' at" in msg, msg
-    assert f"overlaps object 'a' at" in msg and overlap in msg and "move one of them" in msg, msg
+    assert "overlaps object 'a' at" in msg and overlap in msg and "move one of them" in msg, msg
 
 
 def test_crowded_region_is_a_scene_error_with_its_position(write_task):

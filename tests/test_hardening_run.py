@@ -342,8 +342,8 @@ def small_disk(tmp_path):
 
 
 def test_an_mcap_bag_on_a_full_disk_is_exit_4_and_readable_up_to_its_last_chunk(small_disk, tmp_path, write_task):
-    from mcap.reader import NonSeekingReader
     from mcap.exceptions import EndOfFile
+    from mcap.reader import NonSeekingReader
 
     task = _task(write_task, "  running: {}\n", scene=True, extra="max_sim_time_s: 12\n")
     bag = small_disk / "w.mcap"

@@ -112,7 +112,7 @@ def test_a_plugin_outside_the_project_is_refused_unless_allowed(tmp_path):
     proj.mkdir()
     (proj / "pyproject.toml").touch()
     task = proj / "t.yaml"
-    task.write_text(f"task: t\nplugins: [../elsewhere/mark.py]\ntree: mark\n")
+    task.write_text("task: t\nplugins: [../elsewhere/mark.py]\ntree: mark\n")
     r = _cli("validate", str(task))
     assert r.returncode == 2
     assert (f"{task}:2:11: plugins[0]: plugin file {other / 'mark.py'} is outside the allowed directories"

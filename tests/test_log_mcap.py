@@ -54,7 +54,7 @@ def estop_mcap(tmp_path_factory):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         header = reader.get_header()
         summary = reader.get_summary()
-        for schema, channel, message, ros in reader.iter_decoded_messages():
+        for _schema, channel, message, ros in reader.iter_decoded_messages():
             msgs[channel.topic].append((message.log_time, ros))
     return report, final, header, summary, msgs
 

@@ -151,9 +151,9 @@ def test_success_summary_is_the_last_event(pick_run):
 def estop_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("estop")
     task = d / "estop.yaml"
-    from .conftest import SIM
-
     import textwrap
+
+    from .conftest import SIM
 
     task.write_text(textwrap.dedent(ESTOP_TASK).replace("{SIM}", str(SIM)))
     from bt_manip.log.ros2 import McapRecorder

@@ -153,7 +153,7 @@ def test_close_gripper_slipped_after_the_grip_settled_when_regripped_too_lightly
     m = r["failure"]["message"]
     assert m.startswith("cup left the fingers ") and " s after the grip settled (width " in m, m
     after_s = float(m.split("left the fingers ")[1].split(" s")[0])
-    w0, w1 = (float(v) for v in m.split("(width ")[1].rstrip(" mm)").split(" -> "))
+    w0, w1 = (float(v) for v in m.split("(width ")[1].removesuffix(" mm)").split(" -> "))
     assert 0.0 < after_s < 1.0  # within the hold
     assert abs(w0 - 71.5) < 1.0 and w0 - w1 > 2.0  # settled on the cup, then closing on air
     assert watch.left == watch.right == set()

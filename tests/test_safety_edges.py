@@ -8,7 +8,6 @@ from __future__ import annotations
 import ast
 import textwrap
 
-import numpy as np
 import pytest
 
 import bt_manip

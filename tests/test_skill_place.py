@@ -16,7 +16,6 @@ from bt_manip.skills.place import Place
 
 from .test_skill_reasons import reasons, scene, task
 
-
 TABLE_Z = 0.625
 #: A box 5 x 8 x 8 cm; plan_grasp takes it from the top across its 5 cm.
 BOX = ("{name: box, category: box, shape: box, size_m: [0.05, 0.08, 0.08], mass_kg: %s, friction: 1.0, "

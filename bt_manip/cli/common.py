@@ -4,7 +4,6 @@ paths are checked by :func:`bt_manip.log.outputs.check_output`)."""
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from ..errors import TaskError
 

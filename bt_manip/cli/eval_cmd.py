@@ -14,10 +14,9 @@ import signal
 import sys
 import threading
 
-from ..errors import TaskError
 from ..eval import BACKENDS, RECORD_MODES, default_workers, evaluate
-from ..runner import EXIT_SIGINT, EXIT_SIGTERM, write_report
 from ..log.outputs import check_output
+from ..runner import EXIT_SIGINT, EXIT_SIGTERM, write_report
 from .common import stdout_to_stderr
 from .run_cmd import add_limit_flags
 

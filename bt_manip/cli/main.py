@@ -11,8 +11,7 @@ import traceback
 
 from ..errors import TaskError
 from ..runner import EXIT_INTERNAL, EXIT_OUTPUT, EXIT_SIGINT, EXIT_SIGTERM, OutputError
-from . import run_cmd, schema_cmd, show_cmd, skills_cmd, validate_cmd
-from . import eval_cmd
+from . import eval_cmd, run_cmd, schema_cmd, show_cmd, skills_cmd, validate_cmd
 from .common import print_error
 
 COMMANDS = {

@@ -18,8 +18,15 @@ from pathlib import Path
 from ..errors import TaskError
 from ..log.outputs import check_output
 from ..log.summary import ticks_text
-from ..runner import (DEFAULT_TICK_LIMIT_S, DEFAULT_WALL_LIMIT_S, EXIT_OUTPUT, OutputError, run_task,
-                      set_output_errors, write_report)
+from ..runner import (
+    DEFAULT_TICK_LIMIT_S,
+    DEFAULT_WALL_LIMIT_S,
+    EXIT_OUTPUT,
+    OutputError,
+    run_task,
+    set_output_errors,
+    write_report,
+)
 from ..spec.loader import load_task
 from .common import seconds, stdout_to_stderr
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ..log.outputs import check_output
 from ..plugins import base_registry
 from ..schema import task_schema
-from ..log.outputs import check_output
 
 
 def add_parser(sub, name):

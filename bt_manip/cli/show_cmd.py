@@ -12,9 +12,9 @@ from pathlib import Path
 
 from ..builder import build_tree
 from ..errors import TaskError
+from ..log.outputs import check_output
 from ..spec.loader import load_task
 from ..views import ascii_tree, dot_tree, tree_dict
-from ..log.outputs import check_output
 
 
 def add_parser(sub, name):

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import itertools
 import re
-from typing import Iterator, Literal
+from collections.abc import Iterator
+from typing import Literal
 
 import py_trees
 from py_trees.common import Status

@@ -17,8 +17,8 @@ import datetime as _dt
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from ..errors import TaskError
 from ..runner import DEFAULT_TICK_LIMIT_S, DEFAULT_WALL_LIMIT_S

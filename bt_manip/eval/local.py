@@ -19,8 +19,8 @@ import subprocess
 import sys
 import time
 from collections import deque
+from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection, wait
-from typing import Callable, Iterable
 
 from .episode import EpisodeJob, exception_row, run_episode
 

@@ -13,7 +13,7 @@ import logging
 import os
 import socket
 from collections import deque
-from typing import Callable, Iterable
+from collections.abc import Callable, Iterable
 
 from ..errors import TaskError
 from .episode import EpisodeJob, exception_row, run_episode

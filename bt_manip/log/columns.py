@@ -8,8 +8,8 @@ ticks and at the end of the run, so at most a few ticks are ever held in memory)
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 import rerun as rr

@@ -27,7 +27,6 @@ from typing import Any
 
 import pyarrow as pa
 
-
 _STREAM_MAGIC = b"RRF2"
 _FOOTER_MAGIC = b"RRF2FOOT"
 _STREAM_HEADER = 12  # magic, version, encoding options

@@ -14,19 +14,18 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import pybullet as p
 import pybullet_data
 
+from ..errors import TaskError
 from .camera import Camera, Frame
 from .geometry import quat_from_yaw, quat_to_matrix
 from .panda import FINGER_JOINTS, HAND_LINK, Panda
-from ..errors import TaskError
 from .scene import BoxObject, CylinderObject, LoadedScene, MeshObject, SphereObject, UrdfObject
-
 
 #: Gap (m) up to which a fresh closest-point query counts a finger as touching a body.
 CONTACT_MARGIN_M = 0.001

@@ -22,12 +22,12 @@ from typing import Annotated, ClassVar, Literal, Union
 from pydantic import Field, field_validator, model_validator
 
 from ..errors import Diagnostic, TaskError
+from ..safety.operator import OperatorSpec
 from ..spec.base import DirComponent, Rgba, SceneM, Spec
 from ..spec.validate import validate
 from ..yamlpos import Doc, load
 from .human import HumanSpec
 from .obstacles import ObstacleSpec
-from ..safety.operator import OperatorSpec
 
 Range = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -284,7 +284,7 @@ class MeshObject(ObjectBase):
         return self.footprint_m
 
 
-SceneObject = Annotated[Union[CylinderObject, BoxObject, SphereObject, UrdfObject, MeshObject],
+SceneObject = Annotated[Union[CylinderObject, BoxObject, SphereObject, UrdfObject, MeshObject],  # noqa: UP007
                         Field(discriminator="shape")]
 
 

@@ -25,7 +25,8 @@ target stays allowed until a later motion names another.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Iterator
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import Status

@@ -80,14 +80,24 @@ import inspect
 import math
 import statistics
 from collections import deque
+from collections.abc import Iterable
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
 
-from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, TCP_LINK, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_LIMIT_MPS, ImpedanceParams
+from ..plant.panda import (
+    FINGER_JOINTS,
+    HAND_LINK,
+    IMPEDANCE_PRESETS,
+    STANDSTILL_MPS,
+    STOP_DECEL_MPS2,
+    TCP_LINK,
+    YIELD_SPEED_LIMIT_MPS,
+    ImpedanceParams,
+)
 from .limits import SafetySpec
 
 if TYPE_CHECKING:  # pragma: no cover

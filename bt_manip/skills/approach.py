@@ -8,8 +8,8 @@ from pydantic import Field
 
 from ..plant.panda import FINGER_MAX_M
 from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
-from .motion import MotionSkill, unreachable_why
 from ..types import Grasp
+from .motion import MotionSkill, unreachable_why
 
 
 class ApproachSpec(NodeSpec):

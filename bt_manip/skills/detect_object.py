@@ -10,8 +10,8 @@ from pydantic import Field, model_validator
 from ..errors import did_you_mean
 from ..plant.scene import CATEGORY_MODELS
 from ..spec.base import BB, BBWriteOf, NodeSpec, bb_key, is_bb_ref
-from .base import Skill
 from ..types import ObjectEstimate
+from .base import Skill
 
 PICKABLE = sorted(c for c, m in CATEGORY_MODELS.items() if m != "container")
 

@@ -9,9 +9,9 @@ from py_trees.common import Status
 from pydantic import Field
 
 from ..spec.base import BBWriteOf, NodeSpec
+from ..types import ObjectEstimate
 from .base import Skill
 from .detect_object import PICKABLE
-from ..types import ObjectEstimate
 
 Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
 

@@ -9,12 +9,12 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field, field_validator
 
-from ..spec.base import BBReadOf, NodeSpec, WorldM
-from .base import Skill
 from ..plant.geometry import quat_to_matrix
+from ..spec.base import BBReadOf, NodeSpec, WorldM
+from ..types import Grasp
+from .base import Skill
 from .carry import object_bottom, tcp_for_object, wrap
 from .motion import unreachable_why
-from ..types import Grasp
 
 G = 9.81
 

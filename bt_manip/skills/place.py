@@ -10,10 +10,10 @@ from pydantic import Field, model_validator
 from ..plant.panda import FINGER_JOINTS, FINGER_MAX_M
 from ..safety.monitor import TOUCH_DISTANCE_M
 from ..spec.base import BBReadOf, NodeSpec
+from ..types import Grasp, PlaceTarget
 from .base import Skill
 from .carry import object_bottom, tcp_for_object
 from .motion import unreachable_why
-from ..types import Grasp, PlaceTarget
 
 
 class PlaceSpec(NodeSpec):

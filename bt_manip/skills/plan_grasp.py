@@ -9,8 +9,8 @@ from py_trees.common import Status
 from pydantic import Field, model_validator
 
 from ..spec.base import BBReadOf, BBWriteOf, NodeSpec
-from .base import Skill
 from ..types import Grasp, ObjectEstimate
+from .base import Skill
 
 
 def label_of(g: Grasp) -> str:

@@ -13,9 +13,9 @@ from ..errors import did_you_mean
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..plant.scene import CATEGORY_MODELS
 from ..spec.base import BBReadOf, BBWriteOf, Spec, WorldM, is_bb_ref
+from ..types import ObjectEstimate, PlaceTarget
 from .base import Skill
 from .detect_object import NamedTargetSpec, NameOrKey, name_of
-from ..types import ObjectEstimate, PlaceTarget
 
 #: Half size of a finger's footprint (m) and how far its centre sits beyond the opening's edge.
 FINGER_HALF_M = 0.015

@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from py_trees.common import Status
-from typing import Literal
-
 from pydantic import Field, field_validator
 
 from ..grasping import gripper
 from ..plant.geometry import top_down_quat
 from ..spec.base import BBReadOf, NodeSpec
-from .motion import MotionSkill
 from ..types import ObjectEstimate
+from .motion import MotionSkill
 
 #: Opening of the closed fingers while pushing (m): fully closed.
 CLOSED_M = 0.0

@@ -9,8 +9,8 @@ from __future__ import annotations
 from py_trees.common import Status
 from pydantic import Field
 
-from .base import Skill
 from ..spec.base import NodeSpec
+from .base import Skill
 
 
 class ResetEstopSpec(NodeSpec):

@@ -11,9 +11,9 @@ from pydantic import Field, model_validator
 from ..perception.points import backproject
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..spec.base import AngleRad, BBReadOf, NodeSpec, WorldM
+from ..types import Grasp, PlaceTarget
 from .carry import object_bottom, object_yaw, tcp_for_object, wrap
 from .motion import MotionSkill
-from ..types import Grasp, PlaceTarget
 
 #: Gap kept between the held object's bottom and the tallest thing seen under its way across (m).
 CLEARANCE_M = 0.03

@@ -31,7 +31,14 @@ from ..yamlpos import Doc, Path_, load
 from .base import BB_KEY_PATTERN, BB_REF_PATTERN, VALUE_TYPES, NodeSpec, bb_key, unquoted_key
 from .source import Origin, Src, UseSite
 from .subtrees import (
-    USE_KEYS, Binding, Library, SubtreeUseSpec, collect_includes, parse_defs, substitute, type_error,
+    USE_KEYS,
+    Binding,
+    Library,
+    SubtreeUseSpec,
+    collect_includes,
+    parse_defs,
+    substitute,
+    type_error,
 )
 from .task import CriterionUse, LibraryHeader, TaskHeader, TaskSpec
 from .validate import diagnostics_from, validate
@@ -153,7 +160,7 @@ class _Parser:
             return self.broken(src, dpath, ipath, src.pos(dpath), None)
         else:
             self.add(src.diag(dpath, format_path(ipath),
-                              f"expected a node such as 'sequence: [...]' (got "
+                              "expected a node such as 'sequence: [...]' (got "
                               + ("nothing)" if data is None else f"{type(data).__name__} {_short(data)})")))
             return self.broken(src, dpath, ipath, src.pos(dpath), None)
         bd, bi = tuple(dpath) + (kind,), tuple(ipath) + (kind,)

@@ -20,8 +20,8 @@ outside. A file named on the command line (``--scene``) is the user's own choice
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
 #: Environment variable: more directories that files may name (``os.pathsep``-separated).
 ALLOW_ENV = "BT_MANIP_ALLOW_PATHS"

@@ -139,7 +139,7 @@ class _Reader:
                 return _TYPE_NAMES[node.attr]
             raise _Unknown
         if isinstance(node, ast.BinOp) and isinstance(node.op, ast.BitOr):
-            return Union[self._type(node.left, depth + 1), self._type(node.right, depth + 1)]
+            return Union[self._type(node.left, depth + 1), self._type(node.right, depth + 1)]  # noqa: UP007  (a typing form)
         if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in _LANG_CALLS:
             return _LANG_CALLS[node.func.id](*[self.value(a) for a in node.args])
         if isinstance(node, ast.Subscript):
