@@ -40,7 +40,8 @@ lint: $(STAMP)
 # messages, the language tools, and tree semantics (control flow ticked without the arm). `make
 # test` still runs everything, these included.
 TEST_FAST := tests/test_imports.py tests/test_yaml_errors.py tests/test_lang_errors.py \
-	tests/test_lang_tools.py tests/test_tree_semantics.py tests/test_lang_control.py
+	tests/test_lang_tools.py tests/test_tree_semantics.py tests/test_lang_control.py \
+	tests/test_lang_subtrees.py tests/test_lang_conditions.py
 .PHONY: test-fast
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest $(TEST_FAST)

@@ -32,12 +32,34 @@ def doc_reasons(doc: str) -> list[str]:
     return out
 
 
+def declared_reasons(nt: NodeType) -> tuple[str, ...] | None:
+    """The reason codes a kind declares as class data: ``REASONS`` on its behaviour class, or on its
+    spec model for a kind built by a factory function; None when it declares none. Read from the
+    class itself, not its bases: like its docstring, a subclass states its own reasons."""
+    for owner in (nt.behaviour, nt.spec):
+        reasons = vars(owner).get("REASONS") if isinstance(owner, type) else None
+        if reasons is not None:
+            return tuple(reasons)
+    return None
+
+
+def kind_reasons(nt: NodeType) -> list[str]:
+    """The failure reasons a kind can leave, in the order its documentation gives them: the
+    declared ``REASONS``, or for a kind that declares none, the codes its docstring names."""
+    declared = declared_reasons(nt)
+    return list(declared) if declared is not None else doc_reasons(nt.doc)
+
+
 def known_reasons(registry: Registry) -> set[str]:
-    """Every reason code that some registered kind documents, plus the framework's own."""
+    """Every reason code that some registered kind declares or documents, plus the framework's own."""
     out = set(FRAMEWORK_REASONS)
     for nt in registry.nodes():
-        out.update(doc_reasons(nt.doc))
-        out.update(doc_reasons(nt.spec.__doc__ or ""))
+        declared = declared_reasons(nt)
+        if declared is not None:
+            out.update(declared)
+        else:
+            out.update(doc_reasons(nt.doc))
+            out.update(doc_reasons(nt.spec.__doc__ or ""))
     return out
 
 
@@ -139,7 +161,7 @@ def describe_kind(nt: NodeType) -> dict:
         "source": nt.source,
         "reads": [f for f, a in bb.items() if a == "read"],
         "writes": [f for f, a in bb.items() if a == "write"],
-        "reasons": doc_reasons(nt.doc),
+        "reasons": kind_reasons(nt),
         "fields": fields,
         "doc": nt.doc,
         "summary": inspect.cleandoc(nt.spec.__doc__ or "").split("\n\n")[0].replace("\n", " "),

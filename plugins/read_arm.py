@@ -9,6 +9,7 @@ body the fingers hold) and fails with a reason code. See docs/plugins.md.
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 from py_trees.common import Status
 from pydantic import Field
@@ -38,6 +39,8 @@ class ReadArm(Skill):
     grasp's offset); FAILURE with ``NOT_HELD`` when ``require_held`` and nothing is held,
     ``NO_VALUE`` when ``grasp`` names a key not written yet. Never RUNNING.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NOT_HELD", "NO_VALUE")
 
     def poll(self) -> Status:
         arm = self.plant.arm

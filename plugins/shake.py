@@ -10,7 +10,7 @@ docs/plugins.md.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from py_trees.common import Status
@@ -42,6 +42,8 @@ class Shake(MotionSkill):
     the fingers during a stroke, ``IK_UNREACHABLE`` when either end is out of reach (nothing moves),
     ``TRACKING`` when the arm cannot follow; RUNNING while shaking.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NOT_HELD", "SLIPPED", "IK_UNREACHABLE", "TRACKING")
 
     def plan(self) -> None:
         s = self.spec

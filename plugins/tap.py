@@ -10,6 +10,8 @@ next phase. See docs/plugins.md.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from py_trees.common import Status
 from pydantic import Field
@@ -64,6 +66,8 @@ class Tap(MotionSkill):
     the estimated top without feeling anything, ``IK_UNREACHABLE`` when a pose is out of reach,
     ``TRACKING`` when the arm cannot follow; RUNNING while moving.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_CONTACT", "IK_UNREACHABLE", "TRACKING")
 
     def contact_targets(self) -> set[str]:
         """The objects this motion may touch without an e-stop: the one it taps."""

@@ -9,6 +9,7 @@ Safety decorator like every built-in motion.
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -59,6 +60,8 @@ class Wipe(MotionSkill):
     moves), ``TRACKING`` when the arm cannot follow; RUNNING while moving, with the stroke number
     and the metres swept in the feedback.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("IK_UNREACHABLE", "TRACKING")
 
     def plan(self) -> None:
         s = self.spec

@@ -119,6 +119,47 @@ def test_skills_text_and_task_plugins():
     assert "    - min_height_m: float [m], range (0, 1], required. Required rise above the start (m)." in r.stdout
 
 
+def test_declared_reasons_are_the_documented_ones():
+    """Every built-in kind that declares ``REASONS`` explains each of them in its docstring, in that
+    order: the declaration is what `bt skills` lists and `on_failure` accepts, the docstring says when."""
+    from bt_manip.catalog import declared_reasons, doc_reasons
+
+    declared = {nt.kind: declared_reasons(nt) for nt in base_registry().nodes()}
+    assert {"close_gripper", "lift", "check", "timeout", "reset_estop"} <= {k for k, v in declared.items() if v}
+    for nt in base_registry().nodes():
+        if declared[nt.kind] is not None:
+            assert list(declared[nt.kind]) == doc_reasons(nt.doc), nt.kind
+
+
+def test_a_kind_is_listed_with_the_reasons_it_declares():
+    """A leaf whose docstring names no code but which declares one: the catalog lists it and the
+    loader accepts it in `on_failure`; a subclass that declares nothing does not inherit it."""
+    from typing import ClassVar
+
+    from bt_manip.catalog import describe_kind, known_reasons
+    from bt_manip.skills.base import Skill
+    from bt_manip.spec.base import NodeSpec
+
+    class ProbeSpec(NodeSpec):
+        """A probe."""
+
+    class Probe(Skill):
+        """SUCCESS at once."""
+
+        REASONS: ClassVar[tuple[str, ...]] = ("PROBE_LOST",)
+
+    class Quiet(Probe):
+        """SUCCESS at once, and it says nothing of failing."""
+
+    reg = base_registry()
+    reg.register("probe", ProbeSpec, Probe)
+    reg.register("quiet_probe", ProbeSpec, Quiet)
+    assert describe_kind(reg.get("probe"))["reasons"] == ["PROBE_LOST"]
+    assert describe_kind(reg.get("quiet_probe"))["reasons"] == []
+    assert "PROBE_LOST" in known_reasons(reg)
+    assert "PROBE_LOST" not in known_reasons(base_registry())
+
+
 def test_tutorial_shows_what_bt_skills_prints():
     """docs/tutorial.md quotes `bt skills close_gripper`; the quote is the command's output now."""
     text = (ROOT / "docs" / "tutorial.md").read_text()

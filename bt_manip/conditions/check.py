@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import operator
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 from py_trees.common import Status
 from pydantic import Field, model_validator
@@ -110,6 +110,8 @@ class Check(Skill):
     does not, ``TYPE_MISMATCH`` when the two cannot be compared, ``NO_VALUE`` when nothing has
     written the key yet (a branch that would have written it did not run). Never RUNNING.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("CHECK_FAILED", "TYPE_MISMATCH", "NO_VALUE")
 
     needs_plant = False
 

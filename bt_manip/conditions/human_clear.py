@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
@@ -51,6 +53,8 @@ class HumanClear(Skill):
     or the clear time is still shorter; FAILURE with ``HUMAN_NEAR`` when ``timeout_s`` of sim time
     have passed first (``NOT_MEASURED`` as above). The distance is read once per tick.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("HUMAN_NEAR", "NOT_MEASURED")
 
     def start(self) -> None:
         self.t0 = self.now()

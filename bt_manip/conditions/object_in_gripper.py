@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from py_trees.common import Status
 from pydantic import Field
 
@@ -52,6 +54,8 @@ class ObjectInGripper(Skill):
     ``NO_OBJECT`` when an ``object`` key names no scene object, ``TYPE_MISMATCH`` when it holds
     neither a name nor an estimate. Never RUNNING.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NOT_HELD", "NO_OBJECT", "TYPE_MISMATCH")
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import py_trees
 from py_trees.common import Status
@@ -44,6 +44,8 @@ class TimeoutSpec(DecoratorSpec):
     stops (a person too close) does not count.
     """
 
+    REASONS: ClassVar[tuple[str, ...]] = ("TIMEOUT",)
+
     duration_s: float = Field(..., gt=0, le=3600, description="Sim-time budget (s).")
 
 
@@ -53,6 +55,8 @@ class InverterSpec(DecoratorSpec):
     A FAILURE made from a child's SUCCESS has the reason ``INVERTED``.
     """
 
+    REASONS: ClassVar[tuple[str, ...]] = ("INVERTED",)
+
 
 class ForceSuccessSpec(DecoratorSpec):
     """SUCCESS when the child succeeds or fails; RUNNING while it runs (py_trees ``FailureIsSuccess``)."""
@@ -61,6 +65,8 @@ class ForceSuccessSpec(DecoratorSpec):
 class ForceFailureSpec(DecoratorSpec):
     """FAILURE when the child succeeds (with ``reason``, default ``FORCED_FAILURE``) or fails (with the
     child's reason); RUNNING while it runs (py_trees ``SuccessIsFailure``)."""
+
+    REASONS: ClassVar[tuple[str, ...]] = ("FORCED_FAILURE",)
 
     reason: str = Field("FORCED_FAILURE", pattern=r"^[A-Z][A-Z0-9_]*$",
                         description="Failure reason when the child succeeded.")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import py_trees
 from py_trees.common import Status
 from pydantic import Field
@@ -16,6 +18,8 @@ class ForEachSpec(DecoratorSpec):
     soon as the child fails for one item (with its reason; later items are not run), or with
     ``NOT_A_LIST`` when ``items`` holds no list; RUNNING while the child runs and between items.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NOT_A_LIST",)
 
     items: BBRead = Field(..., description="Blackboard key holding the list.")
     item: BBWrite = Field(..., description="Blackboard key that receives the current item.")

@@ -10,7 +10,7 @@ On FAILURE a skill leaves a reason code in :attr:`Skill.reason` (``NO_CONTACT``,
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import py_trees
 from py_trees.common import Access, Status
@@ -37,6 +37,10 @@ class Skill(py_trees.behaviour.Behaviour):
 
     #: Leaves that act on or sense the plant need one; pure-logic leaves do not.
     needs_plant: bool = True
+    #: The failure reason codes this leaf can leave, in the order its docstring explains them:
+    #: ``bt skills`` lists them and a selector's ``on_failure`` may name them. Each subclass
+    #: declares its own (they are not inherited); one that declares none is read from its docstring.
+    REASONS: ClassVar[tuple[str, ...] | None] = None
 
     def __init__(self, spec: "NodeSpec", ctx: "NodeContext"):
         super().__init__(name=ctx.name)

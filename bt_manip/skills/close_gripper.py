@@ -9,6 +9,8 @@ until both touch.
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 import pybullet as p
 from py_trees.common import Status
@@ -65,6 +67,8 @@ class CloseGripper(Skill):
     was gripped leaves the fingers or squeezes out (the fingers close on), ``TIMEOUT`` when they are
     still moving after ``timeout_s``; RUNNING while closing and holding.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_CONTACT", "SLIPPED", "TIMEOUT")
 
     def start(self) -> None:
         force = min(self.spec.max_force_n, self.ctx.safety.max_grip_force_n)

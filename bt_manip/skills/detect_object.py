@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 from py_trees.common import Status
 from pydantic import Field, model_validator
@@ -100,6 +100,8 @@ class DetectObject(Skill):
     ``NO_VALUE`` when it has not been written. RUNNING only between the frames of a refit
     (``frames`` > 1); with one frame it is decided within the tick.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_OBJECT", "UNCERTAIN", "TYPE_MISMATCH", "NO_VALUE")
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 from py_trees.common import Status
 from pydantic import Field
@@ -43,6 +43,8 @@ class DetectObjects(Skill):
     feedback); FAILURE with ``NO_OBJECT`` when fewer are found. Never RUNNING: one frame within the
     tick.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_OBJECT",)
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from py_trees.common import Status
 from pydantic import Field
@@ -25,6 +27,8 @@ class Lift(MotionSkill):
     with ``SLIPPED`` when the object leaves the fingers on the way, ``IK_UNREACHABLE`` when the top
     is out of reach, ``TRACKING`` when the arm cannot follow; RUNNING while rising.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("SLIPPED", "IK_UNREACHABLE", "TRACKING")
 
     def plan(self) -> None:
         arm = self.plant.arm

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from py_trees.common import Status
 from pydantic import Field
@@ -45,6 +47,8 @@ class MoveHome(MotionSkill):
     when the rise is out of reach, ``TRACKING`` when the arm cannot follow, ``TIMEOUT`` when the
     joint move does not finish in ``timeout_s``; RUNNING while moving.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("IK_UNREACHABLE", "TRACKING", "TIMEOUT")
 
     phase_tol_m = {"rising": RISE_TOL_M}
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from py_trees.common import Status
 from pydantic import Field
 
@@ -22,6 +24,8 @@ class OpenGripper(Skill):
     SUCCESS when the opening is within 2 mm of ``width_m``; FAILURE with ``TIMEOUT`` when it is not
     after ``timeout_s`` (something blocks the fingers); RUNNING while opening.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("TIMEOUT",)
 
     def start(self) -> None:
         self.plant.arm.set_gripper(self.spec.width_m, self.ctx.safety.max_grip_force_n)

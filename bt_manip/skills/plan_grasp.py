@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import ClassVar, Literal
 
 import numpy as np
 from py_trees.common import Status
@@ -80,6 +80,8 @@ class PlanGrasp(Skill):
     the preferences (``kinds``, ``handle_side``, the width range: the message says what each left
     out). ``for_handover`` reorders the list, reachable grasps still first. Never RUNNING.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_GRASP",)
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)

@@ -4,6 +4,7 @@ free spot of the table; from the camera."""
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -134,6 +135,8 @@ class PlanPlace(Skill):
     on its key, ``NO_PLACE`` when no spot is free, ``TYPE_MISMATCH`` when a ``support`` key holds
     neither a name nor an estimate. Never RUNNING.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_CONTAINER", "NO_SUPPORT", "NO_PLACE", "TYPE_MISMATCH")
 
     def poll(self) -> Status:
         if self.spec.support is not None:

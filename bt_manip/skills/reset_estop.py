@@ -6,6 +6,8 @@ The leaf cannot clear the stop itself: only a person's deliberate action does (t
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from py_trees.common import Status
 from pydantic import Field
 
@@ -33,6 +35,8 @@ class ResetEstop(Skill):
     A run whose stop was reset and whose tree then succeeds exits with code 0; the report lists
     the stop, the operator's reset (and any refused press) among its safety events.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("ESTOP_NOT_CLEARED",)
 
     def start(self) -> None:
         self.t0 = self.now()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from pydantic import Field, field_validator
 
@@ -30,6 +32,8 @@ class Retreat(MotionSkill):
     SUCCESS at the end of the line; FAILURE with ``IK_UNREACHABLE`` when the end is out of reach,
     ``TRACKING`` when the arm is blocked; RUNNING while moving.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("IK_UNREACHABLE", "TRACKING")
 
     def plan(self) -> None:
         d = np.array(self.spec.direction, dtype=float)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -54,6 +55,8 @@ class Transport(MotionSkill):
     ``SLIPPED`` when it leaves the fingers on the way, ``IK_UNREACHABLE`` when a waypoint is out of
     reach, ``TRACKING`` when the arm cannot follow; RUNNING while moving.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("SLIPPED", "IK_UNREACHABLE", "TRACKING")
 
     def plan(self) -> None:
         g: Grasp = self.read("grasp")
