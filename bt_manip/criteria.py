@@ -177,7 +177,8 @@ def all_in_container(spec: AllInContainerSpec, plant) -> tuple[bool, dict]:
     lo, hi = (np.array(v) for v in p.getAABB(cont.body, -1, physicsClientId=plant.client))
     names = spec.objects or tuple(n for n in plant.objects if n != spec.container)
     held = plant.grasped_body()
-    inside, outside = [], []
+    inside: list[str] = []
+    outside: list[str] = []
     for n in names:
         o = plant.objects[n]
         pos, _ = plant.true_pose(n)

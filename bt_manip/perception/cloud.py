@@ -60,7 +60,7 @@ def cloud_with_normals(frame: Frame, mask: np.ndarray, step: int = 2) -> tuple[n
     """
     P, m, _ = grid_points(frame, mask)
     H, W = m.shape
-    if 2 * step >= H or 2 * step >= W:
+    if H <= 2 * step or W <= 2 * step:
         return np.zeros((0, 3)), np.zeros((0, 3))
     c = (slice(step, H - step), slice(step, W - step))
     ok = (m[c] & m[2 * step:, step:W - step] & m[:H - 2 * step, step:W - step]
