@@ -151,9 +151,9 @@ def test_success_summary_is_the_last_event(pick_run):
 def estop_run(tmp_path_factory):
     d = tmp_path_factory.mktemp("estop")
     task = d / "estop.yaml"
-    from .conftest import SIM
-
     import textwrap
+
+    from .conftest import SIM
 
     task.write_text(textwrap.dedent(ESTOP_TASK).replace("{SIM}", str(SIM)))
     from bt_manip.log.ros2 import McapRecorder
@@ -333,7 +333,7 @@ def test_markers_for_grasps_and_place_targets(tmp_path):
     import rerun as rr
 
     from bt_manip.log.markers import MarkerLogger
-    from bt_manip.skills.types import Grasp, PlaceTarget
+    from bt_manip.types import Grasp, PlaceTarget
 
     class Node(py_trees.behaviour.Behaviour):
         def __init__(self, name, **attrs):

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import itertools
 import re
-from typing import Iterator, Literal
+from collections.abc import Iterator
+from typing import Literal
 
 import py_trees
 from py_trees.common import Status
 from pydantic import Field, model_validator
 
-from ..builder import reason_of
+from ..context import reason_of
 from ..errors import did_you_mean
 from ..spec.base import CompositeSpec
 

@@ -3,12 +3,13 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
+from ..context import reason_of
 from ..spec.base import DecoratorSpec
 
 
@@ -43,6 +44,8 @@ class TimeoutSpec(DecoratorSpec):
     stops (a person too close) does not count.
     """
 
+    REASONS: ClassVar[tuple[str, ...]] = ("TIMEOUT",)
+
     duration_s: float = Field(..., gt=0, le=3600, description="Sim-time budget (s).")
 
 
@@ -52,6 +55,8 @@ class InverterSpec(DecoratorSpec):
     A FAILURE made from a child's SUCCESS has the reason ``INVERTED``.
     """
 
+    REASONS: ClassVar[tuple[str, ...]] = ("INVERTED",)
+
 
 class ForceSuccessSpec(DecoratorSpec):
     """SUCCESS when the child succeeds or fails; RUNNING while it runs (py_trees ``FailureIsSuccess``)."""
@@ -60,6 +65,8 @@ class ForceSuccessSpec(DecoratorSpec):
 class ForceFailureSpec(DecoratorSpec):
     """FAILURE when the child succeeds (with ``reason``, default ``FORCED_FAILURE``) or fails (with the
     child's reason); RUNNING while it runs (py_trees ``SuccessIsFailure``)."""
+
+    REASONS: ClassVar[tuple[str, ...]] = ("FORCED_FAILURE",)
 
     reason: str = Field("FORCED_FAILURE", pattern=r"^[A-Z][A-Z0-9_]*$",
                         description="Failure reason when the child succeeded.")
@@ -83,8 +90,6 @@ class Retry(py_trees.decorators.Retry):
 
 
 def _reason(node) -> str:
-    from ..builder import reason_of
-
     return reason_of(node) or "FAILURE"
 
 

@@ -25,13 +25,14 @@ target stays allowed until a later motion names another.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Iterator
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 import py_trees
 from py_trees.common import Status
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..builder import NodeContext
+    from ..context import NodeContext
     from .monitor import SafetyMonitor
 
 

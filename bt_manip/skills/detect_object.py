@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 from py_trees.common import Status
 from pydantic import Field, model_validator
@@ -10,8 +10,8 @@ from pydantic import Field, model_validator
 from ..errors import did_you_mean
 from ..plant.scene import CATEGORY_MODELS
 from ..spec.base import BB, BBWriteOf, NodeSpec, bb_key, is_bb_ref
+from ..types import ObjectEstimate
 from .base import Skill
-from .types import ObjectEstimate
 
 PICKABLE = sorted(c for c, m in CATEGORY_MODELS.items() if m != "container")
 
@@ -100,6 +100,8 @@ class DetectObject(Skill):
     ``NO_VALUE`` when it has not been written. RUNNING only between the frames of a refit
     (``frames`` > 1); with one frame it is decided within the tick.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_OBJECT", "UNCERTAIN", "TYPE_MISMATCH", "NO_VALUE")
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
 from py_trees.common import Status
 from pydantic import Field
 
 from ..spec.base import BBWriteOf, NodeSpec
+from ..types import ObjectEstimate
 from .base import Skill
 from .detect_object import PICKABLE
-from .types import ObjectEstimate
 
 Category = Literal["cup", "bottle", "can", "cylinder", "box", "mug", "tray", "object"]
 
@@ -43,6 +43,8 @@ class DetectObjects(Skill):
     feedback); FAILURE with ``NO_OBJECT`` when fewer are found. Never RUNNING: one frame within the
     tick.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_OBJECT",)
 
     def setup(self, **kwargs) -> None:
         super().setup(**kwargs)

@@ -4,6 +4,7 @@ free spot of the table; from the camera."""
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -13,9 +14,9 @@ from ..errors import did_you_mean
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..plant.scene import CATEGORY_MODELS
 from ..spec.base import BBReadOf, BBWriteOf, Spec, WorldM, is_bb_ref
+from ..types import ObjectEstimate, PlaceTarget
 from .base import Skill
 from .detect_object import NamedTargetSpec, NameOrKey, name_of
-from .types import ObjectEstimate, PlaceTarget
 
 #: Half size of a finger's footprint (m) and how far its centre sits beyond the opening's edge.
 FINGER_HALF_M = 0.015
@@ -134,6 +135,8 @@ class PlanPlace(Skill):
     on its key, ``NO_PLACE`` when no spot is free, ``TYPE_MISMATCH`` when a ``support`` key holds
     neither a name nor an estimate. Never RUNNING.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("NO_CONTAINER", "NO_SUPPORT", "NO_PLACE", "TYPE_MISMATCH")
 
     def poll(self) -> Status:
         if self.spec.support is not None:

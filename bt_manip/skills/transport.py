@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import ClassVar
 
 import numpy as np
 from py_trees.common import Status
@@ -11,9 +12,9 @@ from pydantic import Field, model_validator
 from ..perception.points import backproject
 from ..plant.geometry import quat_to_matrix, wrap_half_turn
 from ..spec.base import AngleRad, BBReadOf, NodeSpec, WorldM
+from ..types import Grasp, PlaceTarget
 from .carry import object_bottom, object_yaw, tcp_for_object, wrap
 from .motion import MotionSkill
-from .types import Grasp, PlaceTarget
 
 #: Gap kept between the held object's bottom and the tallest thing seen under its way across (m).
 CLEARANCE_M = 0.03
@@ -54,6 +55,8 @@ class Transport(MotionSkill):
     ``SLIPPED`` when it leaves the fingers on the way, ``IK_UNREACHABLE`` when a waypoint is out of
     reach, ``TRACKING`` when the arm cannot follow; RUNNING while moving.
     """
+
+    REASONS: ClassVar[tuple[str, ...]] = ("SLIPPED", "IK_UNREACHABLE", "TRACKING")
 
     def plan(self) -> None:
         g: Grasp = self.read("grasp")
