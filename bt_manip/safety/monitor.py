@@ -38,6 +38,14 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    answers nothing where the bounding boxes say an answer must be, each latch an emergency stop
    (a person who cannot be placed counts as touching). The monitor measures once when it is
    attached (:meth:`prime`), so the first tick has the same data as every later one.
+6. **Power and force limiting.** Where the arm may touch something the TCP speed is capped so that
+   the contact's transient force stays within ``max_force_n`` (ISO/TS 15066 A.3,
+   :mod:`bt_manip.safety.pfl`): v = F / sqrt(k m_eff), m_eff the arm's effective mass along its
+   motion (from the mass matrix) plus the load, reduced with the touched body's. Where: the last
+   CONTACT_ZONE_M of a skill's phase that expects contact (:meth:`expect_contact`: approach's
+   straight line in, the push, a handover's reach), for CONTACT_HOLD_S after any contact force or
+   yield (a move that resumes after a yield), with the finger-on-object stiffness measured on the
+   plant; and with a person within PFL_PERSON_DISTANCE_M, for their hand's region.
 
 The command path: once the monitor is attached the arm takes motor commands (``move_to``,
 ``move_joints``, ``set_gripper``) only from inside a Safety decorator (:meth:`motion_scope` during a
@@ -89,6 +97,7 @@ import pybullet as p
 
 from ..plant.panda import FINGER_JOINTS, HAND_LINK, IMPEDANCE_PRESETS, TCP_LINK, STANDSTILL_MPS, STOP_DECEL_MPS2, YIELD_SPEED_LIMIT_MPS, ImpedanceParams
 from .limits import SafetySpec
+from .pfl import BODY_REGIONS, CONTACT_STIFFNESS_NPM, effective_mass_kg, pfl_speed_mps
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..plant.plant import Plant
@@ -129,6 +138,16 @@ SENSOR_MISSED_STEPS = 2
 SUPPORT_NORMAL_Z = 0.7
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
+#: Power and force limiting (rule 6): a skill's phase that expects contact caps the TCP within
+#: this distance (m) of the phase's end; a wrist force above CONTACT_FORCE_N (or a yield) keeps
+#: the cap on for CONTACT_HOLD_S after it, so that a move resuming after a yield comes back
+#: to what it touched at the contact speed, not at the path's.
+CONTACT_ZONE_M = 0.05
+CONTACT_FORCE_N = 5.0
+CONTACT_HOLD_S = 1.0
+#: A person nearer than this (m) to the robot or what it carries caps the TCP at the PFL speed
+#: for their hand (the body region that reaches first, ISO/TS 15066 Table A.3).
+PFL_PERSON_DISTANCE_M = 0.5
 
 
 def _issuing_node() -> str:
@@ -241,6 +260,13 @@ class SafetyMonitor:
         self.bystander_distance_m: float | None = None
         self._weights: deque[float] = deque(maxlen=5)
         self._robot_pts: tuple = ()  # the robot's contact points of the current step
+        #: True while the running phase of a motion expects contact at its end (see expect_contact).
+        self.contact_expected = False
+        self._contact_zone_m = CONTACT_ZONE_M
+        self._last_contact_t = -math.inf
+        #: The power-and-force-limiting cap of this step (m/s; inf where none applies).
+        self.pfl_cap_mps = math.inf
+        self._movable: list[int] | None = None
 
     # -- installation ------------------------------------------------------------------------
     def attach(self, plant: "Plant") -> "SafetyMonitor":
@@ -297,6 +323,45 @@ class SafetyMonitor:
                 self.partner_bodies = frozenset({h.hand, h.fore})
                 return
         raise KeyError(f"no person named '{name}' in the scene")
+
+    def expect_contact(self, on: bool, zone_m: float | None = None) -> None:
+        """A motion skill's phase that ends at (or may touch) an object (rule 6): while on, the TCP
+        is capped at the contact speed within ``zone_m`` (default CONTACT_ZONE_M; inf: all the
+        way) of the running move's end."""
+        self.contact_expected = bool(on)
+        self._contact_zone_m = CONTACT_ZONE_M if zone_m is None else float(zone_m)
+
+    def pfl_cap(self, plant: "Plant", load_kg: float, d: float | None) -> float:
+        """Rule 6: the TCP speed cap (m/s) that keeps a contact's transient force within the force
+        limit where contact may happen at this step; inf where none applies."""
+        arm = plant.arm
+        t = plant.sim_time
+        if self.force_n > CONTACT_FORCE_N or arm.impedance.active:
+            self._last_contact_t = t
+        m = arm.motion
+        near_end = (self.contact_expected and m is not None and m.state == "running"
+                    and m.remaining_m <= self._contact_zone_m)
+        after_contact = t - self._last_contact_t <= CONTACT_HOLD_S
+        person = d is not None and d < PFL_PERSON_DISTANCE_M
+        if not (near_end or after_contact or person):
+            return math.inf
+        c = plant.client
+        if self._movable is None:
+            self._movable = [j for j in range(p.getNumJoints(arm.body, physicsClientId=c))
+                             if p.getJointInfo(arm.body, j, physicsClientId=c)[2] != p.JOINT_FIXED]
+        q = [s[0] for s in p.getJointStates(arm.body, self._movable, physicsClientId=c)]
+        u = arm.tcp_velocity()
+        if float(np.linalg.norm(u)) < 1e-3 and m is not None:
+            u = m.goal_pos - arm.tcp_pose()[0]  # at rest: along the move about to start
+        m_r = effective_mass_kg(arm.body, TCP_LINK, q, u, c, load_kg)
+        f = self.limits.compliance_force_n
+        cap = math.inf
+        if near_end or after_contact:  # an object or the table: pressed against the table, fixed
+            cap = pfl_speed_mps(f, CONTACT_STIFFNESS_NPM, m_r)
+        if person:
+            hand = BODY_REGIONS["hand"]
+            cap = min(cap, pfl_speed_mps(min(f, hand.transient_force_n), hand.stiffness_npm, m_r, hand.mass_kg))
+        return cap
 
     # -- the command path ------------------------------------------------------------------------
     @contextmanager
@@ -463,6 +528,8 @@ class SafetyMonitor:
             if v_path > 0.01:  # how fast a point moves toward the person per m/s of commanded speed
                 self._ratio = u_max / v_path
             cap = cap / max(1.0, self._ratio)
+        self.pfl_cap_mps = self.pfl_cap(plant, load_kg, d)
+        cap = min(cap, self.pfl_cap_mps)
         cap *= TRACKING_MARGIN
         if self.handover_hold or self._handover_latch or arm.impedance.active:
             cap = 0.0  # held still for the handover; or yielding to a push instead of pressing on

@@ -38,20 +38,27 @@ BODY_REGIONS: dict[str, BodyRegion] = {
     "chest": BodyRegion(25_000.0, 40.0, 140.0),  # chest 25 N/mm, 40 kg; 2 x 140 N capped
 }
 
-#: Contact stiffness (N/m) of the fingers on an object in this plant. Measured: closed fingers
-#: driven straight down onto the rim of ``sim/table_cup.yaml``'s cup (seed 0, m_R 7.23 kg along -z,
-#: monitor attached with max_force_n 50, cup a grasp target), peak filtered / raw wrist force:
+#: Contact stiffness (N/m) of the fingers on an object in this plant. Measured with
+#: ``bench/bench_contact_stiffness.py --trace 0.01 0.03 0.05 0.15``: closed fingers driven straight
+#: down onto the rim of ``sim/table_cup.yaml``'s cup (seed 0; m_R 7.23 kg along -z; the monitor
+#: attached, the cup a grasp target). The first raw wrist reading of the contact, and its ratio
+#: to the contact speed (= sqrt(k m_R) for a spring of stiffness k hit at speed v):
 #:
-#:   contact speed (m/s)  0.012  0.024  0.058  0.110  0.161  0.261
-#:   filtered peak (N)     82.2   81.7  103.3  157.2  148.9  319.5
-#:   raw peak (N)          97.2  108.5  156.4  190.3  270.8  338.7
+#:   contact speed (m/s)      0.010  0.030  0.050  0.150
+#:   first raw reading (N)       16     49     72    149
+#:   F / v (N s/m)             1600   1630   1440    993
 #:
-#: The peak is F0 + v sqrt(k m_R) with F0 ~ 80 N (the 50 N compliance threshold plus the force
-#: that builds up during the median filter's and the servo's delay) and a slope of ~950 N per m/s,
-#: so k = 950^2 / 7.23 ~ 1.2e5 N/m. F0 is above the 75 N e-stop level already at 12 mm/s: on this
-#: plant a speed cap alone cannot keep a stiff contact within 1.5 x max_force_n; the reaction
-#: (the filter's delay) must shrink too.
-OBJECT_STIFFNESS_NPM = 1.2e5
+#: so k = 1630^2 / 7.23 = 3.7e5 N/m. The table top (``--onto table``, 12 cm in front of the cup;
+#: m_R 10.0 kg): 17 N at 0.010, 46 N at 0.020, 120 N at 0.050 m/s, F / v up to 2400, k = 5.8e5 N/m.
+#: The larger peaks seen on the rim (62-87 N filtered at 0.01-0.03 m/s) came later, from the arm
+#: coming back after its yield faster than the contact speed, which the monitor's hold after a
+#: contact and the arm's return cap (the move's speed and the offset's return together within the
+#: cap) prevent.
+OBJECT_STIFFNESS_NPM = 3.7e5
+TABLE_STIFFNESS_NPM = 5.8e5
+#: What the fingers may touch near the end of a contact phase: an object pressed on the table, or
+#: the table itself. The stiffer of the two sets the cap.
+CONTACT_STIFFNESS_NPM = max(OBJECT_STIFFNESS_NPM, TABLE_STIFFNESS_NPM)
 
 
 def effective_mass_kg(body: int, link: int, q_all: list[float], u: np.ndarray, client: int,
