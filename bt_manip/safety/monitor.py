@@ -339,8 +339,11 @@ class SafetyMonitor:
         if self.force_n > CONTACT_FORCE_N or arm.impedance.active:
             self._last_contact_t = t
         m = arm.motion
+        # The cap starts ahead of the zone by the distance the arm needs to slow down to it.
+        v = self.tcp_speed_mps
+        lead = v * (2 * REACTION_TIME_S + v / STOP_DECEL_MPS2)
         near_end = (self.contact_expected and m is not None and m.state == "running"
-                    and m.remaining_m <= self._contact_zone_m)
+                    and m.remaining_m <= self._contact_zone_m + lead)
         after_contact = t - self._last_contact_t <= CONTACT_HOLD_S
         person = d is not None and d < PFL_PERSON_DISTANCE_M
         if not (near_end or after_contact or person):
