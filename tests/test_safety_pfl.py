@@ -78,7 +78,7 @@ class _Probe:
     def _step(self, plant):
         m, w, arm = plant.safety, plant.wrist, plant.arm
         near = (m.contact_expected and arm.motion is not None and arm.motion.state == "running"
-                and arm.motion.remaining_m <= 0.05 and not m.compliant)  # (a yield moves away, at its own limit)
+                and arm.motion.remaining_m <= 0.03 and not m.compliant)  # (a yield moves away, at its own limit)
         self.rows.append((m.force_n, float(np.linalg.norm(w.raw[:3] - w.tare[:3])), m.tcp_speed_mps,
                           m.pfl_cap_mps, near))
 

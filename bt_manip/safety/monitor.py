@@ -142,7 +142,7 @@ TOUCH_DISTANCE_M = 0.0005
 #: this distance (m) of the phase's end; a wrist force above CONTACT_FORCE_N (or a yield) keeps
 #: the cap on for CONTACT_HOLD_S after it, so that a move resuming after a yield comes back
 #: to what it touched at the contact speed, not at the path's.
-CONTACT_ZONE_M = 0.05
+CONTACT_ZONE_M = 0.03
 CONTACT_FORCE_N = 5.0
 CONTACT_HOLD_S = 1.0
 #: A person nearer than this (m) to the robot or what it carries caps the TCP at the PFL speed

@@ -160,6 +160,11 @@ class MotionSkill(Skill):
             if m.state == "failed":
                 return self.fail("TRACKING", f"{label}: TCP did not reach the goal "
                                  f"(error {m.final_error_m * 1000:.1f} mm)")
+            if label in self.contact_phases:
+                # A phase that ends at a contact may settle short of its goal, held off by what it
+                # touches: the next move starts from where the arm is, not from the blocked goal
+                # (which the first step of the next move would press toward).
+                self.plant.arm.settle_offset()
             result = self.on_phase_done(label)
             if result is not None:
                 return result
