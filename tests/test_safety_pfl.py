@@ -180,3 +180,41 @@ def test_push_onto_a_misestimated_box_stays_within_the_force_limit(write_task):
         """)
     r = run_task(bt_manip.load_task(t), seed=0, observers=[probe])
     _within_force_limit(r, probe)
+
+
+def test_raw_force_over_the_estop_level_for_two_steps_stops_before_the_filter_sees_it():
+    """Closed fingers driven onto the cup's rim at 0.15 m/s with no contact phase declared (no
+    cap): the raw reading is over the 75 N e-stop level from the contact's second step, while the
+    running median still reads ~0; the stop latches then, on the raw signal."""
+    from bt_manip.safety.limits import SafetySpec
+    from bt_manip.safety.monitor import SafetyMonitor
+
+    with Plant(load_scene(SIM / "table_cup.yaml"), seed=0) as plant:
+        arm, c = plant.arm, plant.client
+        mon = SafetyMonitor(SafetySpec()).attach(plant)
+        with mon.motion_scope("test set-up"):
+            mon.set_grasp_targets(["cup"])
+            cup = np.array(p.getBasePositionAndOrientation(plant.objects["cup"].body, physicsClientId=c)[0])
+            _, orn = arm.tcp_pose()
+            arm.set_gripper(0.0, 20.0)
+            above = cup + np.array([-0.035, 0.0, 0.0])
+            above[2] = plant.table_top_z + 0.14
+            m = arm.move_to(above, orn, 0.2)
+            for _ in range(1500):
+                plant.step()
+                if m.at_end and np.linalg.norm(arm.tcp_velocity()) < 1e-3:
+                    break
+            plant.settle(0.3)
+            plant.wrist.set_tare()
+            down = above - np.array([0.0, 0.0, 0.06])
+            arm.move_to(down, orn, 0.15, accel_mps2=2.0)
+            filtered_at_stop = None
+            for _ in range(240):
+                plant.step()
+                if mon.estop is not None:
+                    filtered_at_stop = mon.force_n
+                    break
+    ev = mon.estop
+    assert ev is not None and ev.cause == "force" and "raw" in ev.detail, ev
+    assert ev.value > SafetySpec().estop_force_n
+    assert filtered_at_stop < SafetySpec().estop_force_n  # the filter had not crossed yet

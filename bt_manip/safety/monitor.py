@@ -145,6 +145,9 @@ TOUCH_DISTANCE_M = 0.0005
 CONTACT_ZONE_M = 0.03
 CONTACT_FORCE_N = 5.0
 CONTACT_HOLD_S = 1.0
+#: A raw wrist reading over a force limit this many physics steps in a row counts (rule 1): one
+#: step over is contact noise, the median filter alone would wait for 3 of its 5.
+RAW_PERSIST_STEPS = 2
 #: A person nearer than this (m) to the robot or what it carries caps the TCP at the PFL speed
 #: for their hand (the body region that reaches first, ISO/TS 15066 Table A.3).
 PFL_PERSON_DISTANCE_M = 0.5
@@ -267,6 +270,8 @@ class SafetyMonitor:
         #: The power-and-force-limiting cap of this step (m/s; inf where none applies).
         self.pfl_cap_mps = math.inf
         self._movable: list[int] | None = None
+        self.raw_force_n = 0.0
+        self._raw_over_estop = 0
 
     # -- installation ------------------------------------------------------------------------
     def attach(self, plant: "Plant") -> "SafetyMonitor":
@@ -508,6 +513,7 @@ class SafetyMonitor:
         u_max = self._toward_speed(plant, link_pts, held)
         self.link_toward_speed_mps = u_max
 
+        self._raw_force_rules(plant)
         self._force_rules(fn)
         exempt = self._handover_state(d, speed)
         self._collision_rules(plant, held, exempt, robot_pts)
@@ -852,6 +858,24 @@ class SafetyMonitor:
             self._calm_since = None
             self._event("compliance_end", "force", fn, release,
                         f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm over {t - self._comp_since:.2f} s")
+
+    def _raw_force_rules(self, plant: "Plant") -> None:
+        """The running median hides a rise until most of its window is high: the raw reading is
+        checked too, with persistence, since single-step spikes are pybullet's contact noise
+        (a 2.5 kg box set down read 78.7 N raw against 31.7 N filtered at one step). A raw external
+        force (tared, the held object's weight removed) above the e-stop level for RAW_PERSIST_STEPS
+        steps in a row latches the stop. (Compliance stays on the filtered signal: a 1 kg box's
+        lift-off read 57 N raw for 2 steps, before the weight compensation had caught up.)"""
+        w = plant.wrist
+        r = w.raw[:3] - w.tare[:3]
+        fz = r[2] - w.payload_n
+        fr = math.sqrt(r[0] * r[0] + r[1] * r[1] + fz * fz)
+        self.raw_force_n = fr
+        lim = self.limits
+        self._raw_over_estop = self._raw_over_estop + 1 if fr > lim.estop_force_n else 0
+        if self._raw_over_estop >= RAW_PERSIST_STEPS:
+            self.latch("force", fr, lim.estop_force_n,
+                       f"raw wrist force over the limit {self._raw_over_estop} steps in a row, held object's weight removed")
 
     def _handover_state(self, d: float | None, speed: float) -> bool:
         """Is the distance e-stop suspended by the handover exception at this step?"""
