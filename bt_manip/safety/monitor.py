@@ -43,7 +43,7 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    :mod:`bt_manip.safety.pfl`): v = F / sqrt(k m_eff), m_eff the arm's effective mass along its
    motion (from the mass matrix) plus the load, reduced with the touched body's. Where: the last
    CONTACT_ZONE_M of a skill's phase that expects contact (:meth:`expect_contact`: approach's
-   straight line in, the push, a handover's reach), for CONTACT_HOLD_S after any contact force or
+   straight line in, push's way down and the push), for CONTACT_HOLD_S after any contact force or
    yield (a move that resumes after a yield), with the finger-on-object stiffness measured on the
    plant; and with a person within PFL_PERSON_DISTANCE_M, for their hand's region.
 

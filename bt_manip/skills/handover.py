@@ -164,13 +164,6 @@ class Handover(Skill):
         if mon is not None:
             mon.handover_hold = on
 
-    def _expect_contact(self, on: bool) -> None:
-        """The offer ends at the person's hand: the monitor caps the TCP at the contact speed
-        near its end (power and force limiting)."""
-        mon = self.plant.safety
-        if mon is not None:
-            mon.expect_contact(on)
-
     def _unhook(self) -> None:
         if self.detector is not None and self.detector in self.plant.step_hooks:
             self.plant.step_hooks.remove(self.detector)
@@ -179,13 +172,10 @@ class Handover(Skill):
         self._unhook()
         self._set_hold(False)
         if self.plant is not None:
-            self._expect_contact(False)
-        if self.plant is not None:
             self.plant.arm.cancel()
 
     def _end_fail(self, reason: str, message: str) -> Status:
         self._unhook()
-        self._expect_contact(False)
         self._set_hold(False)
         return self.fail(reason, message)
 
@@ -205,10 +195,7 @@ class Handover(Skill):
             if self.motion.state == "done":
                 if self.moves:
                     self.motion = arm.move_to(*self.moves.pop(0), self.spec.speed_mps)
-                    if not self.moves:  # the offer, toward the person's hand: a touch is expected
-                        self._expect_contact(True)
                 else:
-                    self._expect_contact(False)
                     self.state, self.t_state = "settle", self.now()
                     self._set_hold(True)
             self.feedback_message = f"carrying to the handover pose [{self.motion.remaining_m:.3f} m to go]"
