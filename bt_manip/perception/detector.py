@@ -60,11 +60,14 @@ FITTERS = {"cylinder": fit_cylinder, "box": fit_box, "mug": fit_mug, "container"
 NOT_OBJECTS = ("table", "robot", "person")
 #: A shape model is used only when it explains the points: at least this share of them within 3
 #: fit scales (4.5 mm) of its surface ...
-MIN_EXPLAINED = 0.97
+MIN_EXPLAINED = 0.90
 #: ... and an RMS distance of those inliers below this (m). Otherwise the estimate is model-free.
-#: Measured with the default camera (1 mm depth noise at 1 m): the right model explains 99-100 %
-#: of the points at 0.4-0.65 mm RMS (cups, bottles, cans, boxes, mugs on seeds of table_objects,
-#: table_clutter); a 60 mm ball labelled box or cylinder 87-95 % at 2.2-2.3 mm.
+#: Measured with the default camera (1 mm depth noise at 1 m): the right model explains 96.7-100 %
+#: of the points at 0.4-0.8 mm RMS (cups, bottles, boxes of table_clear seeds 0-14 at 100 %; the mug
+#: of table_mug seeds 0-39 at 96.7-99.8 %, 0.45-0.79 mm); a 60 mm ball labelled box or cylinder
+#: 87-95 % at 2.2-2.3 mm. The RMS separates the two with margin on both sides; the share only
+#: catches fits that leave a tenth of the object unexplained. Neither limit sits next to a
+#: measured right-model case, so a last-bit difference in the fit cannot flip the decision.
 MAX_RMS_M = 0.0015
 #: At most this many points of the bound are kept (an even stride).
 MAX_BOUND_POINTS = 2500
