@@ -1,18 +1,16 @@
 """Decisions that must not sit next to a measured case: a last-bit difference in a fit (another
-CPU's BLAS kernels) must not flip whether a shape model is used, nor what a skill says held it."""
+CPU's BLAS kernels) must not flip whether a shape model is used."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-import bt_manip
 from bt_manip.perception import detector
 from bt_manip.plant.plant import Plant
 from bt_manip.plant.scene import load_scene
-from bt_manip.runner import run_task
 
-from .conftest import ROOT, SIM
+from .conftest import SIM
 
 
 # table_mug seeds whose mug the mug model explains least (96.7-97.5 % of its points, 0.64-0.79 mm
@@ -31,12 +29,3 @@ def test_the_mug_model_is_kept_with_margin_on_its_worst_views(seed):
     assert explained >= detector.MIN_EXPLAINED + 0.05, explained
     assert rms <= 0.6 * detector.MAX_RMS_M, rms
 
-
-def test_a_phase_slowed_for_contact_says_so_not_a_person():
-    """pick_cup has no person: the approach's line in is held by the contact-speed limit, and the
-    feedback names that rule, not the separation law."""
-    r = run_task(bt_manip.load_task(ROOT / "tasks" / "pick_cup.yaml"), seed=0)
-    assert r["exit_code"] == 0, r["failure"]
-    text = str(r["final_tree"])
-    assert "the contact-speed limit held it to" in text
-    assert "a person near" not in text

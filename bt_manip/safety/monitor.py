@@ -279,7 +279,6 @@ class SafetyMonitor:
         self._last_contact_t = -math.inf
         #: The power-and-force-limiting cap of this step (m/s; inf where none applies).
         self.pfl_cap_mps = math.inf
-        self.cap_cause = "limit"
         self._movable: list[int] | None = None
         self.raw_force_n = 0.0
         self._raw_over_estop = 0
@@ -549,9 +548,6 @@ class SafetyMonitor:
                 self._ratio = u_max / v_path
             cap = cap / max(1.0, self._ratio)
         self.pfl_cap_mps = self.pfl_cap(plant, load_kg, d)
-        #: Which rule sets the cap this step: 'contact' (power and force limiting), 'person' (the
-        #: separation law) or 'limit' (max_tcp_speed_mps alone); skills name it when they go slower.
-        self.cap_cause = ("contact" if self.pfl_cap_mps < cap else "person" if d is not None else "limit")
         cap = min(cap, self.pfl_cap_mps)
         cap *= TRACKING_MARGIN
         if self.handover_hold or self._handover_latch or arm.impedance.active:

@@ -62,7 +62,6 @@ class MotionSkill(Skill):
         #: Why a phase ran slower than it asked, once per cause (see :meth:`speed_notes`).
         self._slow: dict[str, str] = {}
         self._cap_low = math.inf
-        self._cap_cause = "person"
         self.plan()
         if self.plan_failed is None:
             self._next_phase()
@@ -119,22 +118,14 @@ class MotionSkill(Skill):
             self._slow["short"] = (f"{label} asked {speed:.2f} m/s over {m.length:.3f} m: at "
                                    f"{m.accel_mps2:.1f} m/s^2 it peaks at {v_reach:.2f} m/s")
 
-    #: What held a phase below the speed it asked, by the monitor's ``cap_cause``.
-    _CAP_WORDS = {"person": "the separation law held it to {v:.2f} m/s (a person near)",
-                  "contact": "the contact-speed limit held it to {v:.2f} m/s (power and force limiting "
-                             "where the arm may touch)",
-                  "limit": "the safety limit held it to {v:.2f} m/s"}
-
     def _note_slow_phase(self) -> None:
-        """After a phase: a safety cap (a person near, or contact expected) held the arm below the
-        speed it asked."""
+        """After a phase: the separation law (a person near) held the arm below the speed it asked."""
         if self.motion is None or not self.phases or self.phase < 0:
             return
         asked = self.phases[self.phase][3]
-        cause = self._cap_cause
-        if self._cap_low < 0.98 * asked and f"held:{cause}" not in self._slow:
-            words = self._CAP_WORDS.get(cause, self._CAP_WORDS["limit"]).format(v=self._cap_low)
-            self._slow[f"held:{cause}"] = f"{self.phases[self.phase][0]} asked {asked:.2f} m/s; {words}"
+        if self._cap_low < 0.98 * asked and "person" not in self._slow:
+            self._slow["person"] = (f"{self.phases[self.phase][0]} asked {asked:.2f} m/s; the separation law "
+                                    f"held it to {self._cap_low:.2f} m/s (a person near)")
 
     def speed_notes(self) -> list[str]:
         """Why phases went slower than they asked (a safety limit, a short stroke, a person near);
@@ -155,9 +146,8 @@ class MotionSkill(Skill):
             m = self.motion
             if m.state == "running":
                 cap = getattr(getattr(self.plant, "safety", None), "commanded_cap_mps", math.inf)
-                if (m.v > 0.0 or m.s > 0.0) and cap < self._cap_low:
-                    self._cap_low = cap
-                    self._cap_cause = getattr(self.plant.safety, "cap_cause", "person")
+                if m.v > 0.0 or m.s > 0.0:
+                    self._cap_low = min(self._cap_low, cap)
                 early = self.check_during(label)
                 if early is not None:
                     self.plant.arm.cancel()
