@@ -12,6 +12,7 @@ import argparse
 
 import numpy as np
 import pybullet as p
+
 from _util import ROOT
 
 from bt_manip.plant.panda import TCP_LINK

@@ -11,10 +11,11 @@ import pybullet as p
 import pytest
 
 import bt_manip
+from bt_manip.runner import run_task
+
 from bt_manip.plant.panda import TCP_LINK
 from bt_manip.plant.plant import Plant
 from bt_manip.plant.scene import load_scene
-from bt_manip.runner import run_task
 from bt_manip.safety.pfl import BODY_REGIONS, effective_mass_kg, pfl_speed_mps
 
 from .conftest import ROOT, SIM
