@@ -32,7 +32,7 @@ humans:
     height_m: 1.75
     jitter_m: 0.05
     path:
-      - {wait_s: [12.2, 12.7]}
+      - {wait_s: [11.0, 11.5]}
       - {walk_to_m: [0.85, -0.62], speed_mps: 1.2}
       - {reach: hand, clearance_m: 0.0, speed_mps: 0.5, hold_s: 2.0}
       - {walk_to_m: [2.5, -2.4], speed_mps: 1.2}

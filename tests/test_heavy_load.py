@@ -87,7 +87,7 @@ humans:
     start_m: [1.6, -1.6]
     height_m: 1.75
     path:
-      - {wait_s: 8.0}
+      - {wait_s: 6.0}
       - {walk_to_m: [0.45, -0.72], speed_mps: 1.2}
       - {push: tcp, speed_mps: 0.15, depth_m: 0.12, force_rate_nps: 40, max_force_n: 120, hold_s: 2.0}
       - {walk_to_m: [2.5, -2.4], speed_mps: 1.2}

@@ -59,7 +59,7 @@ def test_push_during_a_handover_hold_yields_along_the_push(write_task):
 
 def test_force_estop_within_one_physics_step_of_the_filtered_crossing(write_task):
     """A stiff arm (2000 N/m) with a 20 N limit gives way too little: the force reaches 1.5 x 20 N
-    and the e-stop latches no later than the step the filtered signal crosses 30 N."""
+    and the e-stop latches at the very step the filtered signal crosses 30 N."""
     probe = StepProbe()
     r = run_task(bt_manip.load_task(hold_task(write_task, "{max_force_n: 20, impedance: stiff}")), seed=0,
                  scene=SIM / "table_cup_push.yaml", observers=[probe])
@@ -70,12 +70,8 @@ def test_force_estop_within_one_physics_step_of_the_filtered_crossing(write_task
     assert estop["node"] == "tree.hold_for_handover"
     assert r["failure"]["reason"] == "ESTOP" and r["failure"]["node"] == "tree.hold_for_handover"
     rows = probe.rows
-    # The stop latches at the step the filtered signal crosses 30 N, or earlier on the raw one
-    # (over 30 N for 2 steps in a row).
-    i = next(k for k, row in enumerate(rows) if row["estop"])
-    crossed = [k for k, row in enumerate(rows) if row["force"] > 30.0]
-    assert not crossed or i <= crossed[0]
-    assert rows[i]["t"] == pytest.approx(estop["sim_time_s"], abs=1e-9)
+    i = next(k for k, row in enumerate(rows) if row["force"] > 30.0)
+    assert rows[i]["t"] == pytest.approx(estop["sim_time_s"], abs=1e-9)  # same step
     assert rows[i]["halted"] and not rows[i - 1]["halted"]  # the arm holds from the next control step
     assert any(e["kind"] == "compliance" and e["sim_time_s"] < estop["sim_time_s"] for e in ev)
 

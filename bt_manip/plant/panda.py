@@ -593,13 +593,7 @@ class Panda:
             self._apply_arm(dq_ff)
             return
         was_engaged = imp.engaged
-        # The offset's return adds to the move's own speed: together they keep within the cap (a
-        # return at the cap on top of a move at the cap came back to a touched object at twice the
-        # contact speed).
-        return_cap = self.speed_cap_mps
-        if not self.halted and self.motion is not None and self.motion.state == "running":
-            return_cap = max(0.0, return_cap - self.motion.v)
-        imp.step(self.external_force, dt, return_cap)
+        imp.step(self.external_force, dt, self.speed_cap_mps)
         if imp.engaged:
             ref_pos, ref_orn = self._reference_pose()
             goal = np.concatenate([ref_pos + imp.x, ref_orn])

@@ -38,14 +38,6 @@ Rules, in the order they are checked at each step (after ``stepSimulation`` and 
    answers nothing where the bounding boxes say an answer must be, each latch an emergency stop
    (a person who cannot be placed counts as touching). The monitor measures once when it is
    attached (:meth:`prime`), so the first tick has the same data as every later one.
-6. **Power and force limiting.** Where the arm may touch something the TCP speed is capped so that
-   the contact's transient force stays within ``max_force_n`` (ISO/TS 15066 A.3,
-   :mod:`bt_manip.safety.pfl`): v = F / sqrt(k m_eff), m_eff the arm's effective mass along its
-   motion (from the mass matrix) plus the load, reduced with the touched body's. Where: the last
-   CONTACT_ZONE_M of a skill's phase that expects contact (:meth:`expect_contact`: approach's
-   straight line in, push's way down and the push), for CONTACT_HOLD_S after any contact force or
-   yield (a move that resumes after a yield), with the finger-on-object stiffness measured on the
-   plant; and with a person within PFL_PERSON_DISTANCE_M, for their hand's region.
 
 The command path: once the monitor is attached the arm takes motor commands (``move_to``,
 ``move_joints``, ``set_gripper``) only from inside a Safety decorator (:meth:`motion_scope` during a
@@ -107,7 +99,6 @@ from ..plant.panda import (
     ImpedanceParams,
 )
 from .limits import SafetySpec
-from .pfl import BODY_REGIONS, CONTACT_STIFFNESS_NPM, effective_mass_kg, pfl_speed_mps
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..plant.plant import Plant
@@ -148,19 +139,6 @@ SENSOR_MISSED_STEPS = 2
 SUPPORT_NORMAL_Z = 0.7
 #: Contact deeper than this (m), or with a normal force, is touching.
 TOUCH_DISTANCE_M = 0.0005
-#: Power and force limiting (rule 6): a skill's phase that expects contact caps the TCP within
-#: this distance (m) of the phase's end; a wrist force above CONTACT_FORCE_N (or a yield) keeps
-#: the cap on for CONTACT_HOLD_S after it, so that a move resuming after a yield comes back
-#: to what it touched at the contact speed, not at the path's.
-CONTACT_ZONE_M = 0.03
-CONTACT_FORCE_N = 5.0
-CONTACT_HOLD_S = 1.0
-#: A raw wrist reading over a force limit this many physics steps in a row counts (rule 1): one
-#: step over is contact noise, the median filter alone would wait for 3 of its 5.
-RAW_PERSIST_STEPS = 2
-#: A person nearer than this (m) to the robot or what it carries caps the TCP at the PFL speed
-#: for their hand (the body region that reaches first, ISO/TS 15066 Table A.3).
-PFL_PERSON_DISTANCE_M = 0.5
 
 
 def _issuing_node() -> str:
@@ -273,15 +251,6 @@ class SafetyMonitor:
         self.bystander_distance_m: float | None = None
         self._weights: deque[float] = deque(maxlen=5)
         self._robot_pts: tuple = ()  # the robot's contact points of the current step
-        #: True while the running phase of a motion expects contact at its end (see expect_contact).
-        self.contact_expected = False
-        self._contact_zone_m = CONTACT_ZONE_M
-        self._last_contact_t = -math.inf
-        #: The power-and-force-limiting cap of this step (m/s; inf where none applies).
-        self.pfl_cap_mps = math.inf
-        self._movable: list[int] | None = None
-        self.raw_force_n = 0.0
-        self._raw_over_estop = 0
 
     # -- installation ------------------------------------------------------------------------
     def attach(self, plant: "Plant") -> "SafetyMonitor":
@@ -338,48 +307,6 @@ class SafetyMonitor:
                 self.partner_bodies = frozenset({h.hand, h.fore})
                 return
         raise KeyError(f"no person named '{name}' in the scene")
-
-    def expect_contact(self, on: bool, zone_m: float | None = None) -> None:
-        """A motion skill's phase that ends at (or may touch) an object (rule 6): while on, the TCP
-        is capped at the contact speed within ``zone_m`` (default CONTACT_ZONE_M; inf: all the
-        way) of the running move's end."""
-        self.contact_expected = bool(on)
-        self._contact_zone_m = CONTACT_ZONE_M if zone_m is None else float(zone_m)
-
-    def pfl_cap(self, plant: "Plant", load_kg: float, d: float | None) -> float:
-        """Rule 6: the TCP speed cap (m/s) that keeps a contact's transient force within the force
-        limit where contact may happen at this step; inf where none applies."""
-        arm = plant.arm
-        t = plant.sim_time
-        if self.force_n > CONTACT_FORCE_N or arm.impedance.active:
-            self._last_contact_t = t
-        m = arm.motion
-        # The cap starts ahead of the zone by the distance the arm needs to slow down to it.
-        v = self.tcp_speed_mps
-        lead = v * (2 * REACTION_TIME_S + v / STOP_DECEL_MPS2)
-        near_end = (self.contact_expected and m is not None and m.state == "running"
-                    and m.remaining_m <= self._contact_zone_m + lead)
-        after_contact = t - self._last_contact_t <= CONTACT_HOLD_S
-        person = d is not None and d < PFL_PERSON_DISTANCE_M
-        if not (near_end or after_contact or person):
-            return math.inf
-        c = plant.client
-        if self._movable is None:
-            self._movable = [j for j in range(p.getNumJoints(arm.body, physicsClientId=c))
-                             if p.getJointInfo(arm.body, j, physicsClientId=c)[2] != p.JOINT_FIXED]
-        q = [s[0] for s in p.getJointStates(arm.body, self._movable, physicsClientId=c)]
-        u = arm.tcp_velocity()
-        if float(np.linalg.norm(u)) < 1e-3 and m is not None:
-            u = m.goal_pos - arm.tcp_pose()[0]  # at rest: along the move about to start
-        m_r = effective_mass_kg(arm.body, TCP_LINK, q, u, c, load_kg)
-        f = self.limits.compliance_force_n
-        cap = math.inf
-        if near_end or after_contact:  # an object or the table: pressed against the table, fixed
-            cap = pfl_speed_mps(f, CONTACT_STIFFNESS_NPM, m_r)
-        if person:
-            hand = BODY_REGIONS["hand"]
-            cap = min(cap, pfl_speed_mps(min(f, hand.transient_force_n), hand.stiffness_npm, m_r, hand.mass_kg))
-        return cap
 
     # -- the command path ------------------------------------------------------------------------
     @contextmanager
@@ -523,7 +450,6 @@ class SafetyMonitor:
         u_max = self._toward_speed(plant, link_pts, held)
         self.link_toward_speed_mps = u_max
 
-        self._raw_force_rules(plant)
         self._force_rules(fn)
         exempt = self._handover_state(d, speed)
         self._collision_rules(plant, held, exempt, robot_pts)
@@ -547,8 +473,6 @@ class SafetyMonitor:
             if v_path > 0.01:  # how fast a point moves toward the person per m/s of commanded speed
                 self._ratio = u_max / v_path
             cap = cap / max(1.0, self._ratio)
-        self.pfl_cap_mps = self.pfl_cap(plant, load_kg, d)
-        cap = min(cap, self.pfl_cap_mps)
         cap *= TRACKING_MARGIN
         if self.handover_hold or self._handover_latch or arm.impedance.active:
             cap = 0.0  # held still for the handover; or yielding to a push instead of pressing on
@@ -868,24 +792,6 @@ class SafetyMonitor:
             self._calm_since = None
             self._event("compliance_end", "force", fn, release,
                         f"yielded {np.linalg.norm(imp.x) * 1000:.0f} mm over {t - self._comp_since:.2f} s")
-
-    def _raw_force_rules(self, plant: "Plant") -> None:
-        """The running median hides a rise until most of its window is high: the raw reading is
-        checked too, with persistence, since single-step spikes are pybullet's contact noise
-        (a 2.5 kg box set down read 78.7 N raw against 31.7 N filtered at one step). A raw external
-        force (tared, the held object's weight removed) above the e-stop level for RAW_PERSIST_STEPS
-        steps in a row latches the stop. (Compliance stays on the filtered signal: a 1 kg box's
-        lift-off read 57 N raw for 2 steps, before the weight compensation had caught up.)"""
-        w = plant.wrist
-        r = w.raw[:3] - w.tare[:3]
-        fz = r[2] - w.payload_n
-        fr = math.sqrt(r[0] * r[0] + r[1] * r[1] + fz * fz)
-        self.raw_force_n = fr
-        lim = self.limits
-        self._raw_over_estop = self._raw_over_estop + 1 if fr > lim.estop_force_n else 0
-        if self._raw_over_estop >= RAW_PERSIST_STEPS:
-            self.latch("force", fr, lim.estop_force_n,
-                       f"raw wrist force over the limit {self._raw_over_estop} steps in a row, held object's weight removed")
 
     def _handover_state(self, d: float | None, speed: float) -> bool:
         """Is the distance e-stop suspended by the handover exception at this step?"""

@@ -30,12 +30,8 @@ class Approach(MotionSkill):
     SUCCESS when the TCP is at the grasp pose (within 2 mm); FAILURE with ``IK_UNREACHABLE`` when no
     candidate's pre-grasp and grasp poses are reachable with the arm clear of the table (tried
     best first; grasps the planner already found unreachable are skipped), ``TRACKING`` when the arm cannot follow; RUNNING while
-    moving. The gripper opens to the grasp width plus margin on the way. The straight line in
-    expects contact (an object that is not quite where the camera put it): near its end the safety
-    monitor caps the speed so that a touch stays within the force limit.
+    moving. The gripper opens to the grasp width plus margin on the way.
     """
-
-    contact_phases = {"in to grasp": None}
 
     def plan(self) -> None:
         value = self.read("grasp")

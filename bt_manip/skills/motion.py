@@ -49,10 +49,6 @@ class MotionSkill(Skill):
 
     #: Position tolerance (m) of a phase by label where it is not the arm's 2 mm (a via point).
     phase_tol_m: dict[str, float] = {}
-    #: Phases that end at (or may touch) something, by label: the safety monitor caps the TCP at
-    #: the power-and-force-limiting contact speed within this distance (m) of their end
-    #: (``expect_contact``; None: the monitor's CONTACT_ZONE_M, inf: the whole phase).
-    contact_phases: dict[str, float | None] = {}
 
     def start(self) -> None:
         self.phases: list[tuple[str, np.ndarray, np.ndarray, float]] = []
@@ -93,18 +89,11 @@ class MotionSkill(Skill):
         self.phase += 1
         if self.phase < len(self.phases):
             label, pos, orn, speed = self.phases[self.phase]
-            self._expect_contact(label in self.contact_phases, self.contact_phases.get(label))
             self.motion = self.plant.arm.move_to(pos, orn, speed, pos_tol_m=self.phase_tol_m.get(label, 0.002))
             self._note_capped_request(label, speed)
             self._cap_low = math.inf
         else:
-            self._expect_contact(False)
             self.motion = None
-
-    def _expect_contact(self, on: bool, zone_m: float | None = None) -> None:
-        mon = getattr(self.plant, "safety", None)
-        if mon is not None:
-            mon.expect_contact(on, zone_m)
 
     # -- speed: say when a phase could not go as fast as it asked ------------------------------
     def _note_capped_request(self, label: str, speed: float) -> None:
@@ -160,11 +149,6 @@ class MotionSkill(Skill):
             if m.state == "failed":
                 return self.fail("TRACKING", f"{label}: TCP did not reach the goal "
                                  f"(error {m.final_error_m * 1000:.1f} mm)")
-            if label in self.contact_phases:
-                # A phase that ends at a contact may settle short of its goal, held off by what it
-                # touches: the next move starts from where the arm is, not from the blocked goal
-                # (which the first step of the next move would press toward).
-                self.plant.arm.settle_offset()
             result = self.on_phase_done(label)
             if result is not None:
                 return result
@@ -172,7 +156,6 @@ class MotionSkill(Skill):
 
     def cancel(self) -> None:
         if self.plant is not None:
-            self._expect_contact(False)
             self.plant.arm.cancel()
 
     def check_reachable(self, label: str, pos, orn) -> bool:

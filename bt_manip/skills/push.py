@@ -69,11 +69,8 @@ class Push(MotionSkill):
     SUCCESS when the push is done and the hand has risen clear; FAILURE with ``NO_ROOM`` (nothing
     moves; also when the object is too tall for the palm to pass over its top with the fingertips
     below 60% of its height), ``IK_UNREACHABLE`` when a pose is out of reach, ``TRACKING`` when the arm cannot follow;
-    RUNNING while moving. The way down and the push expect contact: the safety monitor caps the
-    speed near their ends, and after any touch, so that a contact stays within the force limit.
+    RUNNING while moving.
     """
-
-    contact_phases = {"down beside the object": None, "push": math.inf}
 
     def contact_targets(self) -> set[str]:
         """The pushed object: the only thing the fingers may touch."""
