@@ -31,7 +31,7 @@ import time
 
 import pybullet as p
 from _util import TASKS, env_int, machine, table
-from bench_loop import CpuTimer
+from bench_loop import CpuTimer, EpisodeRecorder
 
 import bt_manip
 from bt_manip.plant.plant import Plant
@@ -51,18 +51,15 @@ def raw_stepping(scene, seed: int, steps: int) -> float:
         plant.close()
 
 
-class CommandRecorder:
-    """Observer that records the motor commands and physics steps of one episode, in order."""
+class CommandRecorder(EpisodeRecorder):
+    """Observer that records the motor commands and physics steps of one episode, in order, and
+    times each camera render in CPU (the recording itself is bench_loop's)."""
 
     NAMES = ("setJointMotorControlArray", "setJointMotorControl2", "stepSimulation")
 
-    def __init__(self):
-        self.events: list[tuple] = []
-        self._orig: dict = {}
-
     def on_start(self, run) -> None:
         self.render_ms: list[float] = []  # CPU ms of each getCameraImage of the run
-        client, events, render_ms = run.plant.client, self.events, self.render_ms
+        client, render_ms = run.plant.client, self.render_ms
         render = p.getCameraImage
         self._orig["getCameraImage"] = render
 
@@ -75,25 +72,7 @@ class CommandRecorder:
                     render_ms.append(1000.0 * (time.process_time() - t0))
 
         p.getCameraImage = timed_render
-        for name in self.NAMES:
-            fn = getattr(p, name)
-            self._orig[name] = fn
-
-            def recording(*a, _fn=fn, _name=name, **k):
-                if k.get("physicsClientId", 0) == client:
-                    events.append((_name, a, {key: (list(v) if isinstance(v, (list, tuple)) else v)
-                                              for key, v in k.items() if key != "physicsClientId"}))
-                return _fn(*a, **k)
-
-            setattr(p, name, recording)
-
-    def on_tick(self, run) -> None:
-        pass
-
-    def on_end(self, run, report) -> None:
-        for name, fn in self._orig.items():
-            setattr(p, name, fn)
-        self.final = {n: run.plant.true_pose(n)[0].tolist() for n in run.plant.objects}
+        super().on_start(run)
 
 
 def replay(scene, seed: int, events: list[tuple]) -> tuple[float, dict]:
